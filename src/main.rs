@@ -1,0 +1,49 @@
+//! The `kinseg` command-line tool: a thin shell over the workspace's crates.
+//!
+//! Each subcommand lives in its own module under `cmd/`; `main` only parses, dispatches and prints the error
+//! chain once. Every failure exits with code 2 and one message naming the file, value and expectation.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Kinematics-informed surgical tool segmentation for the da Vinci Research Kit.
+#[derive(Debug, Parser)]
+#[command(name = "kinseg", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Forward kinematics of a PSM (Large Needle Driver) or the ECM: tip pose in the arm's base frame.
+    Fk(cmd::fk::FkArgs),
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Fk(args) => cmd::fk::run(&args),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) => {
+            // Help and version go to stdout with exit 0; usage errors exit 2 like every other failure.
+            let code = if err.use_stderr() { 2 } else { 0 };
+            let _ = err.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
