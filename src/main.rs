@@ -21,11 +21,14 @@ struct Cli {
 enum Command {
     /// Forward kinematics of a PSM (Large Needle Driver) or the ECM: tip pose in the arm's base frame.
     Fk(cmd::fk::FkArgs),
+    /// IoU and Dice of predicted masks against ground truth, per video and overall (median / IQR).
+    Eval(cmd::eval::EvalArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => cmd::fk::run(&args),
+        Command::Eval(args) => cmd::eval::run(&args),
     }
 }
 

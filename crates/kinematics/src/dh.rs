@@ -67,13 +67,23 @@ pub struct DhLink {
     pub joint: Joint,
     cos_alpha: f64,
     sin_alpha: f64,
+    /// sin and cos of `theta_rad`: a prismatic joint's whole rotation about z.
+    theta_sin_cos: (f64, f64),
 }
 
 impl DhLink {
     /// A link from its DH parameters.
-    pub fn new(alpha_rad: f64, a_m: f64, theta_rad: f64, d_m: f64, offset: f64, joint: Joint) -> Self {
+    pub fn new(
+        alpha_rad: f64,
+        a_m: f64,
+        theta_rad: f64,
+        d_m: f64,
+        offset: f64,
+        joint: Joint,
+    ) -> Self {
         let (sin_alpha, cos_alpha) = alpha_rad.sin_cos();
         Self {
+            theta_sin_cos: theta_rad.sin_cos(),
             alpha_rad,
             a_m,
             theta_rad,
@@ -92,11 +102,13 @@ impl DhLink {
 
     #[inline]
     fn frame(&self, q: f64) -> Frame {
-        let (theta, d) = match self.joint.kind {
-            JointKind::Revolute => (self.theta_rad + q + self.offset, self.d_m),
-            JointKind::Prismatic => (self.theta_rad, self.d_m + q + self.offset),
+        let ((st, ct), d) = match self.joint.kind {
+            JointKind::Revolute => (
+                crate::trig::sin_cos(self.theta_rad + q + self.offset),
+                self.d_m,
+            ),
+            JointKind::Prismatic => (self.theta_sin_cos, self.d_m + q + self.offset),
         };
-        let (st, ct) = theta.sin_cos();
         let (sa, ca) = (self.sin_alpha, self.cos_alpha);
         Frame {
             r: Matrix3::new(ct, -st, 0.0, st * ca, ct * ca, -sa, st * sa, ct * sa, ca),
@@ -137,7 +149,10 @@ impl Frame {
 
     pub(crate) fn to_isometry(self) -> Isometry3<f64> {
         let rot = Rotation3::from_matrix_unchecked(self.r);
-        Isometry3::from_parts(Translation3::from(self.t), UnitQuaternion::from_rotation_matrix(&rot))
+        Isometry3::from_parts(
+            Translation3::from(self.t),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        )
     }
 }
 
@@ -152,7 +167,11 @@ pub struct SerialChain {
 
 impl SerialChain {
     /// A chain from its links and the tool-tip offset post-multiplied after the last link.
-    pub fn new(name: impl Into<String>, links: Vec<DhLink>, tool_tip_offset: Isometry3<f64>) -> Self {
+    pub fn new(
+        name: impl Into<String>,
+        links: Vec<DhLink>,
+        tool_tip_offset: Isometry3<f64>,
+    ) -> Self {
         Self {
             name: name.into(),
             links,
@@ -228,7 +247,11 @@ impl SerialChain {
 
     /// Every link frame in the base frame, base first (`frames[i]` is DH frame `i + 1`), into a caller-owned
     /// buffer; the tool-tip pose is returned. The buffer is cleared first.
-    pub fn forward_frames_into(&self, q: &[f64], frames: &mut Vec<Isometry3<f64>>) -> Result<Isometry3<f64>> {
+    pub fn forward_frames_into(
+        &self,
+        q: &[f64],
+        frames: &mut Vec<Isometry3<f64>>,
+    ) -> Result<Isometry3<f64>> {
         self.check_len(q)?;
         frames.clear();
         let mut f = Frame::identity();
@@ -239,15 +262,24 @@ impl SerialChain {
         Ok(f.mul(&self.tool_tip).to_isometry())
     }
 
-    /// Checks that every value is finite and (unless `allow_out_of_limits`) within the joint's limits.
-    /// `location` names where the values came from, `value_location(i)` refines it for joint `i` (0-based).
+    /// Checks that `q` has one value per joint, every value is finite and (unless `allow_out_of_limits`) within
+    /// its joint's limits. `location(Some(i))` names where value `i` (0-based) came from, `location(None)` the
+    /// vector as a whole.
     pub fn check_joints(
         &self,
         q: &[f64],
         allow_out_of_limits: bool,
-        value_location: &dyn Fn(usize) -> String,
+        location: &dyn Fn(Option<usize>) -> String,
     ) -> Result<()> {
-        check_values(self.joints(), q, allow_out_of_limits, value_location)
+        if q.len() != self.dof() {
+            return Err(KinematicsError::JointCount {
+                location: location(None),
+                arm: self.name.clone(),
+                expected: self.dof().to_string(),
+                got: q.len(),
+            });
+        }
+        check_values(self.joints(), q, allow_out_of_limits, location)
     }
 }
 
@@ -256,12 +288,12 @@ pub(crate) fn check_values<'a>(
     joints: impl Iterator<Item = &'a Joint>,
     q: &[f64],
     allow_out_of_limits: bool,
-    value_location: &dyn Fn(usize) -> String,
+    location: &dyn Fn(Option<usize>) -> String,
 ) -> Result<()> {
     for (i, (joint, &value)) in joints.zip(q).enumerate() {
         if !value.is_finite() {
             return Err(KinematicsError::NotFinite {
-                location: value_location(i),
+                location: location(Some(i)),
                 index: i + 1,
                 name: joint.name.clone(),
                 value,
@@ -269,7 +301,7 @@ pub(crate) fn check_values<'a>(
         }
         if !allow_out_of_limits && !joint.within_limits(value) {
             return Err(KinematicsError::OutOfLimits {
-                location: value_location(i),
+                location: location(Some(i)),
                 index: i + 1,
                 name: joint.name.clone(),
                 value,
@@ -298,10 +330,17 @@ pub fn isometry_to_rows(pose: &Isometry3<f64>) -> [[f64; 4]; 4] {
 ///
 /// `location` names the source for the error when the rotation is not a rotation (orthonormal to 1e-3 with
 /// determinant +1): values rounded to four decimals, as published tables are, are accepted and cleaned up.
-pub fn isometry_from_rows(rotation: &[[f64; 3]; 3], translation_m: &[f64; 3], location: &str) -> Result<Isometry3<f64>> {
+pub fn isometry_from_rows(
+    rotation: &[[f64; 3]; 3],
+    translation_m: &[f64; 3],
+    location: &str,
+) -> Result<Isometry3<f64>> {
     let r = Matrix3::from_fn(|i, j| rotation[i][j]);
     if r.iter().chain(translation_m.iter()).any(|v| !v.is_finite()) {
-        return Err(KinematicsError::invalid(location, "rotation and translation must be finite numbers"));
+        return Err(KinematicsError::invalid(
+            location,
+            "rotation and translation must be finite numbers",
+        ));
     }
     let err = (r.transpose() * r - Matrix3::identity()).abs().max();
     let det = r.determinant();
@@ -317,10 +356,16 @@ pub fn isometry_from_rows(rotation: &[[f64; 3]; 3], translation_m: &[f64; 3], lo
     // Nearest rotation (polar decomposition): R = U·Vᵀ from the SVD.
     let svd = r.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(KinematicsError::invalid(location, "rotation matrix could not be decomposed"));
+        return Err(KinematicsError::invalid(
+            location,
+            "rotation matrix could not be decomposed",
+        ));
     };
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(u * v_t));
-    Ok(Isometry3::from_parts(Translation3::new(translation_m[0], translation_m[1], translation_m[2]), rot))
+    Ok(Isometry3::from_parts(
+        Translation3::new(translation_m[0], translation_m[1], translation_m[2]),
+        rot,
+    ))
 }
 
 /// The rotation rows and translation of a pose (inverse of [`isometry_from_rows`]).

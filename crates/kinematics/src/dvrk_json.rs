@@ -89,15 +89,18 @@ pub fn read_dvrk_json(path: &Path) -> Result<DvrkKinematicsFile> {
 
 fn number(obj: &Value, key: &str, ctx: &str) -> Result<f64> {
     match obj.get(key) {
-        Some(v) => v
-            .as_f64()
-            .ok_or_else(|| KinematicsError::parse(ctx, format!("\"{key}\" is {v}, expected a number"))),
+        Some(v) => v.as_f64().ok_or_else(|| {
+            KinematicsError::parse(ctx, format!("\"{key}\" is {v}, expected a number"))
+        }),
         None => Err(KinematicsError::parse(ctx, format!("missing \"{key}\""))),
     }
 }
 
 fn number_any(obj: &Value, keys: &[&str], ctx: &str) -> Result<f64> {
-    let key = keys.iter().find(|k| obj.get(**k).is_some()).unwrap_or(&keys[0]);
+    let key = keys
+        .iter()
+        .find(|k| obj.get(**k).is_some())
+        .unwrap_or(&keys[0]);
     number(obj, key, ctx)
 }
 
@@ -105,11 +108,17 @@ fn number_any(obj: &Value, keys: &[&str], ctx: &str) -> Result<f64> {
 pub fn parse_dvrk_json(text: &str, source: &str) -> Result<DvrkKinematicsFile> {
     let clean = strip_json_comments(text);
     let root: Value = serde_json::from_str(&clean).map_err(|e| {
-        KinematicsError::parse(format!("{source}:{}:{}", e.line(), e.column()), format!("invalid JSON: {e}"))
+        KinematicsError::parse(
+            format!("{source}:{}:{}", e.line(), e.column()),
+            format!("invalid JSON: {e}"),
+        )
     })?;
-    let dh = root
-        .get("DH")
-        .ok_or_else(|| KinematicsError::parse(source, "missing \"DH\" object (expected a dVRK kinematics file)"))?;
+    let dh = root.get("DH").ok_or_else(|| {
+        KinematicsError::parse(
+            source,
+            "missing \"DH\" object (expected a dVRK kinematics file)",
+        )
+    })?;
     if let Some(conv) = dh.get("convention") {
         if conv.as_str() != Some("modified") {
             return Err(KinematicsError::parse(
@@ -122,10 +131,16 @@ pub fn parse_dvrk_json(text: &str, source: &str) -> Result<DvrkKinematicsFile> {
         .get("joints")
         .or_else(|| dh.get("links"))
         .and_then(Value::as_array)
-        .ok_or_else(|| KinematicsError::parse(source, "\"DH\" has no \"joints\" (or \"links\") array"))?;
+        .ok_or_else(|| {
+            KinematicsError::parse(source, "\"DH\" has no \"joints\" (or \"links\") array")
+        })?;
     let mut links = Vec::with_capacity(list.len());
     for (i, item) in list.iter().enumerate() {
-        let name = item.get("name").and_then(Value::as_str).unwrap_or("").to_string();
+        let name = item
+            .get("name")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_string();
         let ctx = format!("{source}: DH joint {} ({name})", i + 1);
         let kind = match item.get("type").and_then(Value::as_str) {
             Some("revolute") => JointKind::Revolute,
@@ -140,7 +155,10 @@ pub fn parse_dvrk_json(text: &str, source: &str) -> Result<DvrkKinematicsFile> {
         let lower = number_any(item, &["qmin", "pos_min"], &ctx)?;
         let upper = number_any(item, &["qmax", "pos_max"], &ctx)?;
         if lower > upper {
-            return Err(KinematicsError::parse(&ctx, format!("lower limit {lower} is above upper limit {upper}")));
+            return Err(KinematicsError::parse(
+                &ctx,
+                format!("lower limit {lower} is above upper limit {upper}"),
+            ));
         }
         let joint = Joint {
             name,
@@ -191,9 +209,16 @@ fn matrix4(v: &Value, ctx: &str) -> Result<Isometry3<f64>> {
         }
     }
     if m[3] != [0.0, 0.0, 0.0, 1.0] {
-        return Err(KinematicsError::parse(ctx, format!("last row is {:?}, expected [0, 0, 0, 1]", m[3])));
+        return Err(KinematicsError::parse(
+            ctx,
+            format!("last row is {:?}, expected [0, 0, 0, 1]", m[3]),
+        ));
     }
-    let r = [[m[0][0], m[0][1], m[0][2]], [m[1][0], m[1][1], m[1][2]], [m[2][0], m[2][1], m[2][2]]];
+    let r = [
+        [m[0][0], m[0][1], m[0][2]],
+        [m[1][0], m[1][1], m[1][2]],
+        [m[2][0], m[2][1], m[2][2]],
+    ];
     isometry_from_rows(&r, &[m[0][3], m[1][3], m[2][3]], ctx)
 }
 
@@ -204,7 +229,10 @@ impl Psm {
         let arm = read_dvrk_json(arm_file)?;
         let tool = read_dvrk_json(tool_file)?;
         let tip = tool.tool_tip_offset.ok_or_else(|| {
-            KinematicsError::parse(tool_file.display().to_string(), "missing \"tooltip-offset\" (expected a tool file)")
+            KinematicsError::parse(
+                tool_file.display().to_string(),
+                "missing \"tooltip-offset\" (expected a tool file)",
+            )
         })?;
         let mut links = arm.links;
         links.extend(tool.links);

@@ -18,6 +18,7 @@ pub mod psm;
 pub mod readers;
 pub mod rig;
 pub mod source;
+mod trig;
 
 pub use dh::{DhLink, Joint, JointKind, SerialChain};
 pub use error::{KinematicsError, Result};

@@ -41,7 +41,14 @@ pub fn lnd_tool_tip_offset() -> Isometry3<f64> {
 pub fn psm_arm_links() -> Vec<DhLink> {
     use JointKind::{Prismatic, Revolute};
     vec![
-        DhLink::new(HALF_PI_DVRK, 0.0, 0.0, 0.0, HALF_PI_DVRK, joint("outer_yaw", Revolute, -1.588, 1.588)),
+        DhLink::new(
+            HALF_PI_DVRK,
+            0.0,
+            0.0,
+            0.0,
+            HALF_PI_DVRK,
+            joint("outer_yaw", Revolute, -1.588, 1.588),
+        ),
         DhLink::new(
             -HALF_PI_DVRK,
             0.0,
@@ -50,7 +57,14 @@ pub fn psm_arm_links() -> Vec<DhLink> {
             -HALF_PI_DVRK,
             joint("outer_pitch", Revolute, -0.925025, 0.925025),
         ),
-        DhLink::new(HALF_PI_DVRK, 0.0, 0.0, 0.0, -0.4318, joint("outer_insertion", Prismatic, 0.0, 0.24)),
+        DhLink::new(
+            HALF_PI_DVRK,
+            0.0,
+            0.0,
+            0.0,
+            -0.4318,
+            joint("outer_insertion", Prismatic, 0.0, 0.24),
+        ),
     ]
 }
 
@@ -58,7 +72,14 @@ pub fn psm_arm_links() -> Vec<DhLink> {
 pub fn lnd_tool_links() -> Vec<DhLink> {
     use JointKind::Revolute;
     vec![
-        DhLink::new(0.0, 0.0, 0.0, 0.4162, 0.0, joint("outer_roll", Revolute, -4.53786, 4.53786)),
+        DhLink::new(
+            0.0,
+            0.0,
+            0.0,
+            0.4162,
+            0.0,
+            joint("outer_roll", Revolute, -4.53786, 4.53786),
+        ),
         DhLink::new(
             -HALF_PI_DVRK,
             0.0,
@@ -87,10 +108,38 @@ pub fn lnd_jaw() -> Joint {
 pub fn ecm_links() -> Vec<DhLink> {
     use JointKind::{Prismatic, Revolute};
     vec![
-        DhLink::new(HALF_PI_DVRK, 0.0, 0.0, 0.0, HALF_PI_DVRK, joint("yaw", Revolute, -1.5708, 1.5708)),
-        DhLink::new(-HALF_PI_DVRK, 0.0, 0.0, 0.0, -HALF_PI_DVRK, joint("pitch", Revolute, -0.76794, 1.1344)),
-        DhLink::new(HALF_PI_DVRK, 0.0, 0.0, 0.0, -0.3822, joint("insertion", Prismatic, 0.0, 0.255)),
-        DhLink::new(0.0, 0.0, 0.0, 0.3829, 0.0, joint("roll", Revolute, -1.552, 1.552)),
+        DhLink::new(
+            HALF_PI_DVRK,
+            0.0,
+            0.0,
+            0.0,
+            HALF_PI_DVRK,
+            joint("yaw", Revolute, -1.5708, 1.5708),
+        ),
+        DhLink::new(
+            -HALF_PI_DVRK,
+            0.0,
+            0.0,
+            0.0,
+            -HALF_PI_DVRK,
+            joint("pitch", Revolute, -0.76794, 1.1344),
+        ),
+        DhLink::new(
+            HALF_PI_DVRK,
+            0.0,
+            0.0,
+            0.0,
+            -0.3822,
+            joint("insertion", Prismatic, 0.0, 0.255),
+        ),
+        DhLink::new(
+            0.0,
+            0.0,
+            0.0,
+            0.3829,
+            0.0,
+            joint("roll", Revolute, -1.552, 1.552),
+        ),
     ]
 }
 

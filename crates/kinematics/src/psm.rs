@@ -62,22 +62,28 @@ impl Psm {
     }
 
     /// Checks a joint vector of `dof` values, or `dof + 1` with the jaw last: count, finiteness, limits.
+    /// `location(Some(i))` names where value `i` came from, `location(None)` the vector as a whole.
     pub fn check_joints(
         &self,
         q: &[f64],
         allow_out_of_limits: bool,
-        value_location: &dyn Fn(usize) -> String,
+        location: &dyn Fn(Option<usize>) -> String,
     ) -> Result<()> {
         let n = self.dof();
         if q.len() != n && q.len() != n + 1 {
             return Err(KinematicsError::JointCount {
-                location: value_location(q.len().min(n)),
+                location: location(None),
                 arm: self.chain.name.clone(),
                 expected: self.accepted_counts(),
                 got: q.len(),
             });
         }
-        check_values(self.chain.joints().chain(std::iter::once(&self.jaw)), q, allow_out_of_limits, value_location)
+        check_values(
+            self.chain.joints().chain(std::iter::once(&self.jaw)),
+            q,
+            allow_out_of_limits,
+            location,
+        )
     }
 
     /// The tip pose (`measured_cp`) in the base frame from the first `dof` values of `q` (a jaw value is ignored).
@@ -105,7 +111,11 @@ impl Psm {
         let dh = self.dh_part(q)?;
         let jaw_rad = q.get(self.dof()).copied().unwrap_or(0.0).max(0.0);
         out.tip = self.chain.forward_frames_into(dh, &mut out.links)?;
-        let last = out.links.last().copied().unwrap_or_else(Isometry3::identity);
+        let last = out
+            .links
+            .last()
+            .copied()
+            .unwrap_or_else(Isometry3::identity);
         let half = 0.5 * jaw_rad;
         out.blades = [
             last * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half),

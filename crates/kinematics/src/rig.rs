@@ -85,13 +85,21 @@ pub struct Rig {
 
 /// SPEC §2: PSM1 base in the camera frame, simulated set-up joints, ECM q = 0.
 pub const DEFAULT_PSM1_IN_CAMERA: ([[f64; 3]; 3], [f64; 3]) = (
-    [[0.6000, 0.7690, -0.2205], [0.7004, -0.3717, 0.6094], [0.3867, -0.5201, -0.7616]],
+    [
+        [0.6000, 0.7690, -0.2205],
+        [0.7004, -0.3717, 0.6094],
+        [0.3867, -0.5201, -0.7616],
+    ],
     [-0.0877, -0.0060, 0.0429],
 );
 
 /// SPEC §2: PSM2 base in the camera frame, simulated set-up joints, ECM q = 0.
 pub const DEFAULT_PSM2_IN_CAMERA: ([[f64; 3]; 3], [f64; 3]) = (
-    [[0.8406, -0.3689, 0.3965], [-0.5386, -0.6467, 0.5401], [0.0572, -0.6676, -0.7423]],
+    [
+        [0.8406, -0.3689, 0.3965],
+        [-0.5386, -0.6467, 0.5401],
+        [0.0572, -0.6676, -0.7423],
+    ],
     [0.1266, 0.0201, 0.0476],
 );
 
@@ -99,7 +107,10 @@ impl Default for Rig {
     fn default() -> Self {
         let mut rig = Self::empty(Scope::Straight);
         let camera0 = rig.camera_in_world(&[0.0; 4]);
-        for (name, (r, t)) in [("PSM1", DEFAULT_PSM1_IN_CAMERA), ("PSM2", DEFAULT_PSM2_IN_CAMERA)] {
+        for (name, (r, t)) in [
+            ("PSM1", DEFAULT_PSM1_IN_CAMERA),
+            ("PSM2", DEFAULT_PSM2_IN_CAMERA),
+        ] {
             if let Ok(in_camera) = isometry_from_rows(&r, &t, "default rig") {
                 rig.arms.insert(
                     name.into(),
@@ -156,7 +167,11 @@ impl Rig {
     }
 
     /// `arm`'s base in the dVRK camera frame at ECM joints `ecm_q` (`None`: the rig's own `ecm_q`).
-    pub fn psm_base_in_camera(&self, arm: &str, ecm_q: Option<&[f64; 4]>) -> Result<Isometry3<f64>> {
+    pub fn psm_base_in_camera(
+        &self,
+        arm: &str,
+        ecm_q: Option<&[f64; 4]>,
+    ) -> Result<Isometry3<f64>> {
         let mount = self.arms.get(arm).ok_or_else(|| {
             KinematicsError::invalid(
                 "rig",
@@ -172,12 +187,18 @@ impl Rig {
         })?;
         Ok(match mount.frame {
             MountFrame::Camera => mount.pose,
-            MountFrame::World => self.camera_in_world(ecm_q.unwrap_or(&self.ecm_q)).inverse() * mount.pose,
+            MountFrame::World => {
+                self.camera_in_world(ecm_q.unwrap_or(&self.ecm_q)).inverse() * mount.pose
+            }
         })
     }
 
     /// `arm`'s base in the OpenCV camera frame (x right, y down, z forward): what renderers project with.
-    pub fn psm_base_in_camera_cv(&self, arm: &str, ecm_q: Option<&[f64; 4]>) -> Result<Isometry3<f64>> {
+    pub fn psm_base_in_camera_cv(
+        &self,
+        arm: &str,
+        ecm_q: Option<&[f64; 4]>,
+    ) -> Result<Isometry3<f64>> {
         Ok(dvrk_camera_to_opencv() * self.psm_base_in_camera(arm, ecm_q)?)
     }
 
@@ -202,16 +223,33 @@ impl Rig {
         let mut rig = Self::empty(file.scope.unwrap_or_default());
         if let Some(q) = file.ecm_q {
             if let Some(bad) = q.iter().find(|v| !v.is_finite()) {
-                return Err(KinematicsError::invalid(format!("{source}: ecm_q"), format!("{bad} is not finite")));
+                return Err(KinematicsError::invalid(
+                    format!("{source}: ecm_q"),
+                    format!("{bad} is not finite"),
+                ));
             }
             rig.ecm_q = q;
         }
         if let Some(p) = &file.ecm_base_in_world {
-            rig.ecm_base_in_world = isometry_from_rows(&p.rotation, &p.translation_m, &format!("{source}: ecm_base_in_world"))?;
+            rig.ecm_base_in_world = isometry_from_rows(
+                &p.rotation,
+                &p.translation_m,
+                &format!("{source}: ecm_base_in_world"),
+            )?;
         }
         for (name, m) in &file.arms {
-            let pose = isometry_from_rows(&m.rotation, &m.translation_m, &format!("{source}: arms.{name}"))?;
-            rig.arms.insert(name.clone(), Mount { frame: m.frame, pose });
+            let pose = isometry_from_rows(
+                &m.rotation,
+                &m.translation_m,
+                &format!("{source}: arms.{name}"),
+            )?;
+            rig.arms.insert(
+                name.clone(),
+                Mount {
+                    frame: m.frame,
+                    pose,
+                },
+            );
         }
         Ok(rig)
     }
@@ -220,7 +258,10 @@ impl Rig {
     pub fn to_toml_string(&self) -> String {
         let pose = |p: &Isometry3<f64>| {
             let (rotation, translation_m) = rows_of_isometry(p);
-            PoseFile { rotation, translation_m }
+            PoseFile {
+                rotation,
+                translation_m,
+            }
         };
         let file = RigFile {
             scope: Some(self.scope),

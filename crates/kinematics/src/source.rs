@@ -3,9 +3,9 @@
 
 use std::collections::BTreeMap;
 
+use crate::dh::SerialChain;
 use crate::error::{KinematicsError, Result};
 use crate::psm::Psm;
-use crate::dh::SerialChain;
 
 /// What kind of arm a trajectory belongs to: decides how many joint values a step holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -118,7 +118,10 @@ impl JointTrajectory {
         if positions.len() % num_joints != 0 {
             return Err(KinematicsError::parse(
                 source,
-                format!("{} values do not fill rows of {num_joints} joints", positions.len()),
+                format!(
+                    "{} values do not fill rows of {num_joints} joints",
+                    positions.len()
+                ),
             ));
         }
         let steps = positions.len() / num_joints;
@@ -130,7 +133,12 @@ impl JointTrajectory {
                 ));
             }
         }
-        let names = kind.joint_names().iter().take(num_joints).map(|s| s.to_string()).collect();
+        let names = kind
+            .joint_names()
+            .iter()
+            .take(num_joints)
+            .map(|s| s.to_string())
+            .collect();
         Ok(Self {
             kind,
             joint_names: names,
@@ -173,9 +181,18 @@ impl JointTrajectory {
 
     /// `file:line:column` of value `joint` at `step` when known, else `file: step S, joint J`.
     pub fn location(&self, step: usize, joint: usize) -> String {
-        match self.origins.as_ref().and_then(|o| o.get(step * self.num_joints + joint)) {
+        match self
+            .origins
+            .as_ref()
+            .and_then(|o| o.get(step * self.num_joints + joint))
+        {
             Some(o) => format!("{}:{}:{}", self.source, o.line, o.column),
-            None => format!("{}: time step {}, joint {}", self.source, step + 1, joint + 1),
+            None => format!(
+                "{}: time step {}, joint {}",
+                self.source,
+                step + 1,
+                joint + 1
+            ),
         }
     }
 
@@ -183,7 +200,9 @@ impl JointTrajectory {
     pub fn check_psm(&self, psm: &Psm, allow_out_of_limits: bool) -> Result<()> {
         for s in 0..self.num_steps() {
             let q = self.step(s).unwrap_or_default();
-            psm.check_joints(q, allow_out_of_limits, &|j| self.location(s, j))?;
+            psm.check_joints(q, allow_out_of_limits, &|j| {
+                self.location(s, j.unwrap_or(0))
+            })?;
         }
         Ok(())
     }
@@ -200,7 +219,9 @@ impl JointTrajectory {
         }
         for s in 0..self.num_steps() {
             let q = self.step(s).unwrap_or_default();
-            chain.check_joints(q, allow_out_of_limits, &|j| self.location(s, j))?;
+            chain.check_joints(q, allow_out_of_limits, &|j| {
+                self.location(s, j.unwrap_or(0))
+            })?;
         }
         Ok(())
     }
@@ -268,7 +289,10 @@ impl Recording {
 
 impl KinematicSource for Recording {
     fn num_steps(&self) -> usize {
-        self.arms.values().next().map_or(0, JointTrajectory::num_steps)
+        self.arms
+            .values()
+            .next()
+            .map_or(0, JointTrajectory::num_steps)
     }
 
     fn arm_names(&self) -> Vec<String> {
@@ -280,7 +304,9 @@ impl KinematicSource for Recording {
     }
 
     fn time_s(&self, step: usize) -> Option<f64> {
-        self.arms.values().find_map(|t| t.time_s.as_ref()?.get(step).copied())
+        self.arms
+            .values()
+            .find_map(|t| t.time_s.as_ref()?.get(step).copied())
     }
 }
 

@@ -45,7 +45,12 @@ pub fn read_matrix(path: &Path, kind: ArmKind, layout: Option<Layout>) -> Result
 }
 
 /// Parses matrix text; `source` names it in errors.
-pub fn parse_matrix(text: &str, source: &str, kind: ArmKind, layout: Option<Layout>) -> Result<JointTrajectory> {
+pub fn parse_matrix(
+    text: &str,
+    source: &str,
+    kind: ArmKind,
+    layout: Option<Layout>,
+) -> Result<JointTrajectory> {
     let mut rows: Vec<Vec<Cell>> = Vec::new();
     let mut first_row_line = 0;
     for (i, raw) in text.lines().enumerate() {
@@ -55,15 +60,22 @@ pub fn parse_matrix(text: &str, source: &str, kind: ArmKind, layout: Option<Layo
             continue;
         }
         let mut cells = Vec::new();
-        for (c, token) in line.split(',').flat_map(|part| split_comma_field(part)).enumerate() {
+        for (c, token) in line
+            .split(',')
+            .flat_map(|part| split_comma_field(part))
+            .enumerate()
+        {
             let column = c + 1;
             let location = format!("{source}:{line_no}:{column}");
             let Some(token) = token else {
-                return Err(KinematicsError::parse(location, "empty value between commas; expected a number"));
+                return Err(KinematicsError::parse(
+                    location,
+                    "empty value between commas; expected a number",
+                ));
             };
-            let value: f64 = token
-                .parse()
-                .map_err(|_| KinematicsError::parse(&location, format!("{token:?} is not a number")))?;
+            let value: f64 = token.parse().map_err(|_| {
+                KinematicsError::parse(&location, format!("{token:?} is not a number"))
+            })?;
             cells.push(Cell {
                 value,
                 origin: ValueOrigin {

@@ -1,0 +1,211 @@
+//! `kinseg fk` end to end: JSON output, files, and exit code 2 with a located message for every bad input.
+
+use std::path::Path;
+use std::process::Command;
+
+fn kinseg(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
+        .args(args)
+        .output()
+        .expect("run kinseg");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn psm_pose_as_json() {
+    let (code, out, err) = kinseg(&["fk", "--arm", "psm", "--q", "0.3,-0.2,0.15,0.5,-0.4,0.6"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["arm"], "psm");
+    let m = &v["tip_in_base"];
+    // SPEC §2 golden value.
+    let expected = [
+        [0.261610, 0.475175, 0.840100, 0.042795],
+        [0.714825, -0.680242, 0.162158, 0.031415],
+        [0.648525, 0.558103, -0.517625, -0.132593],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    for (i, row) in expected.iter().enumerate() {
+        for (j, e) in row.iter().enumerate() {
+            assert!(
+                (m[i][j].as_f64().unwrap() - e).abs() < 1e-5,
+                "[{i}][{j}] = {}",
+                m[i][j]
+            );
+        }
+    }
+}
+
+#[test]
+fn ecm_pose_as_json_with_scopes() {
+    let (code, out, _) = kinseg(&["fk", "--arm", "ecm", "--q", "0.2,-0.3,0.12,0.4"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["arm"], "ecm");
+    assert!((v["tip_in_base"][0][3].as_f64().unwrap() - 0.022909).abs() < 1e-5);
+    assert!((v["tip_in_base"][2][2].as_f64().unwrap() - -0.936292).abs() < 1e-5);
+    let (code, up, _) = kinseg(&[
+        "fk",
+        "--arm",
+        "ecm",
+        "--q",
+        "0.2,-0.3,0.12,0.4",
+        "--scope",
+        "up",
+    ]);
+    assert_eq!(code, 0);
+    let u: serde_json::Value = serde_json::from_str(&up).unwrap();
+    assert_eq!(u["tip_in_base"][0][3], v["tip_in_base"][0][3]);
+    assert_ne!(u["tip_in_base"][0][1], v["tip_in_base"][0][1]);
+}
+
+#[test]
+fn matrix_file_gives_one_pose_per_step_in_either_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = write(
+        dir.path(),
+        "psm1.txt",
+        "0 0.1 0.2\n0 0 0\n0.12 0.1 0.08\n0 0 0\n0 0 0\n0 0 0\n0.5 0.5 0.5\n",
+    );
+    let (code, out, err) = kinseg(&["fk", "--arm", "psm", "--file", &rows]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let poses = v.as_array().unwrap();
+    assert_eq!(poses.len(), 3);
+    // Step 1 is q = [0, 0, 0.12, 0, 0, 0]: tip at z = −0.1135 (SPEC §2).
+    assert!((poses[0][2][3].as_f64().unwrap() - -0.1135).abs() < 1e-5);
+    let cols = write(
+        dir.path(),
+        "psm1_t.txt",
+        "0,0,0.12,0,0,0,0.5\n0.1,0,0.1,0,0,0,0.5\n0.2,0,0.08,0,0,0,0.5\n",
+    );
+    let (code, out2, _) = kinseg(&["fk", "--arm", "psm", "--file", &cols]);
+    assert_eq!(code, 0);
+    assert_eq!(out, out2);
+    let square = write(
+        dir.path(),
+        "ecm.txt",
+        "0 0 0 0\n0 0 0 0\n0.1 0.1 0.1 0.1\n0 0 0 0\n",
+    );
+    let (code, _, err) = kinseg(&["fk", "--arm", "ecm", "--file", &square]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("ambiguous") && err.contains("--layout"),
+        "{err}"
+    );
+    let (code, out, _) = kinseg(&[
+        "fk",
+        "--arm",
+        "ecm",
+        "--file",
+        &square,
+        "--layout",
+        "joints-by-rows",
+    ]);
+    assert_eq!(code, 0);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&out)
+            .unwrap()
+            .as_array()
+            .unwrap()
+            .len(),
+        4
+    );
+}
+
+#[test]
+fn every_bad_input_exits_2_with_one_located_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ragged = write(d, "ragged.txt", "0 0\n0 0 0\n");
+    let empty = write(d, "empty.txt", "");
+    let nan = write(d, "nan.txt", "0\n0\nnan\n0\n0\n0\n");
+    let limits = write(d, "limits.txt", "0\n0\n0.5\n0\n0\n0\n");
+    let text = write(d, "text.txt", "0\n0\nzero\n0\n0\n0\n");
+    let missing = d.join("missing.txt").display().to_string();
+    let cases: Vec<(Vec<&str>, String)> = vec![
+        (
+            vec!["fk", "--arm", "psm", "--q", "0,0,0"],
+            "--q: expected 6 or 7".into(),
+        ),
+        (
+            vec!["fk", "--arm", "ecm", "--q", "0,0,0,0,0"],
+            "--q: expected 4 joint values for the ECM, got 5".into(),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--q", "0,0,NaN,0,0,0"],
+            "--q value 3: joint 3 (outer_insertion) is NaN".into(),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--q", "0,0,inf,0,0,0"],
+            "--q value 3: joint 3 (outer_insertion) is inf".into(),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--q", "2,0,0.1,0,0,0"],
+            "--q value 1: joint 1 (outer_yaw) = 2 rad is outside".into(),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--q", "0,0,x,0,0,0"],
+            "--q value 3: \"x\" is not a number".into(),
+        ),
+        (
+            vec!["fk", "--arm", "scope", "--q", "0"],
+            "invalid value 'scope' for '--arm".into(),
+        ),
+        (vec!["fk", "--arm", "psm"], "--q".into()),
+        (
+            vec!["fk", "--arm", "psm", "--file", &ragged],
+            format!("{ragged}:2: ragged matrix"),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--file", &empty],
+            format!("{empty}: no values"),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--file", &nan],
+            format!("{nan}:3:1: joint 3 (outer_insertion) is NaN"),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--file", &limits],
+            format!("{limits}:3:1: joint 3 (outer_insertion) = 0.5 m"),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--file", &text],
+            format!("{text}:3:1: \"zero\" is not a number"),
+        ),
+        (
+            vec!["fk", "--arm", "psm", "--file", &missing],
+            format!("{missing}: cannot read"),
+        ),
+    ];
+    for (args, expected) in cases {
+        let (code, out, err) = kinseg(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?} printed {out}");
+        assert!(
+            err.contains(&expected),
+            "{args:?}: {err:?} lacks {expected:?}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // --allow-out-of-limits accepts the out-of-range file.
+    let (code, _, err) = kinseg(&[
+        "fk",
+        "--arm",
+        "psm",
+        "--file",
+        &limits,
+        "--allow-out-of-limits",
+    ]);
+    assert_eq!(code, 0, "{err}");
+}
