@@ -1,2 +1,12 @@
 //! kinseg-data: dataset layouts and manifests, preprocessing (crop, resize to 256×320), fBm smoke and the
-//! synthetic dVRK dataset generator (SPEC §4). Built under its own issue; this crate is the place for it.
+//! synthetic dVRK dataset generator (SPEC §4).
+
+pub mod error;
+pub mod preprocess;
+pub mod smoke;
+
+pub use error::DataError;
+pub use preprocess::{Crop, Preprocess, DVRK_SD_CROP};
+pub use smoke::{
+    add_smoke, blend_smoke, cubic_upsample_into, fbm_noise, frame_seed, DEFAULT_ALPHA,
+};

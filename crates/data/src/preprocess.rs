@@ -1,0 +1,131 @@
+//! Preprocessing of SPEC §4: crop the dVRK SD frame's side artefacts, then resize to the networks' input size
+//! (256 × 320 by default). Frames resize with Catmull–Rom (bicubic, better than bilinear), masks with nearest
+//! neighbour so they stay binary.
+
+use image::imageops::{self, FilterType};
+use image::{GrayImage, RgbImage};
+use serde::{Deserialize, Serialize};
+
+use crate::error::DataError;
+
+/// A crop rectangle in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Crop {
+    /// Left edge.
+    pub x: u32,
+    /// Top edge.
+    pub y: u32,
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+}
+
+/// Crop and resize.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Preprocess {
+    /// The crop applied first; `None` keeps the whole frame.
+    pub crop: Option<Crop>,
+    /// Output height (px).
+    pub height: u32,
+    /// Output width (px).
+    pub width: u32,
+}
+
+/// The default crop of a 720×576 dVRK SD frame: 36 px off each side (the dark bands and the interlacing
+/// artefacts at the SD frame's left and right edges) and 29 px top and bottom, which keeps the 4:5 aspect of the
+/// 256×320 output (648×518 → 320×256 with 0.1 % anisotropy). The paper does not give its crop: this is ours.
+pub const DVRK_SD_CROP: Crop = Crop {
+    x: 36,
+    y: 29,
+    width: 648,
+    height: 518,
+};
+
+impl Default for Preprocess {
+    fn default() -> Self {
+        Self {
+            crop: Some(DVRK_SD_CROP),
+            height: 256,
+            width: 320,
+        }
+    }
+}
+
+impl Preprocess {
+    /// The paper's preprocessing for a frame of `width × height`: the dVRK SD crop for 720×576 frames, none for
+    /// other sizes; output 256×320.
+    pub fn for_frame_size(width: u32, height: u32) -> Self {
+        Self {
+            crop: ((width, height) == (720, 576)).then_some(DVRK_SD_CROP),
+            ..Self::default()
+        }
+    }
+
+    fn check(&self, w: u32, h: u32) -> Result<(), DataError> {
+        if self.width == 0 || self.height == 0 {
+            return Err(DataError::Invalid(format!(
+                "output size {}×{} must be positive",
+                self.width, self.height
+            )));
+        }
+        if let Some(c) = self.crop {
+            let fits = c.width > 0
+                && c.height > 0
+                && c.x.checked_add(c.width).is_some_and(|r| r <= w)
+                && c.y.checked_add(c.height).is_some_and(|b| b <= h);
+            if !fits {
+                return Err(DataError::Invalid(format!(
+                    "crop {}×{} at ({}, {}) does not fit a {w}×{h} image",
+                    c.width, c.height, c.x, c.y
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Crops and resizes a frame (Catmull–Rom).
+    pub fn frame(&self, frame: &RgbImage) -> Result<RgbImage, DataError> {
+        let (w, h) = frame.dimensions();
+        self.check(w, h)?;
+        let view = match self.crop {
+            Some(c) => imageops::crop_imm(frame, c.x, c.y, c.width, c.height).to_image(),
+            None => frame.clone(),
+        };
+        if view.dimensions() == (self.width, self.height) {
+            return Ok(view);
+        }
+        Ok(imageops::resize(
+            &view,
+            self.width,
+            self.height,
+            FilterType::CatmullRom,
+        ))
+    }
+
+    /// Crops and resizes a mask (nearest neighbour: the values stay those of the input).
+    pub fn mask(&self, mask: &GrayImage) -> Result<GrayImage, DataError> {
+        let (w, h) = mask.dimensions();
+        self.check(w, h)?;
+        let (cx, cy, cw, ch) = match self.crop {
+            Some(c) => (c.x, c.y, c.width, c.height),
+            None => (0, 0, w, h),
+        };
+        // Nearest with pixel centres: output (ox, oy) takes input (cx + floor((ox + 0.5)·cw/W), …).
+        let src_x: Vec<u32> = (0..self.width)
+            .map(|ox| {
+                cx + (((2 * u64::from(ox) + 1) * u64::from(cw)) / (2 * u64::from(self.width)))
+                    as u32
+            })
+            .collect();
+        let mut out = GrayImage::new(self.width, self.height);
+        for oy in 0..self.height {
+            let sy = cy
+                + (((2 * u64::from(oy) + 1) * u64::from(ch)) / (2 * u64::from(self.height))) as u32;
+            for (ox, &sx) in src_x.iter().enumerate() {
+                out.put_pixel(ox as u32, oy, *mask.get_pixel(sx, sy));
+            }
+        }
+        Ok(out)
+    }
+}
