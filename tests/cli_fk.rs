@@ -1,5 +1,7 @@
 //! `kinseg fk` end to end: JSON output, files, and exit code 2 with a located message for every bad input.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 use std::process::Command;
 

@@ -1,5 +1,7 @@
 //! fBm smoke speed on one core. `cargo bench -p kinseg-data --bench smoke`.
 
+#![allow(clippy::unwrap_used)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinseg_data::fbm_noise;
 

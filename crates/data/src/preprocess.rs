@@ -42,6 +42,14 @@ pub const DVRK_SD_CROP: Crop = Crop {
     height: 518,
 };
 
+/// EndoVis 2017's usual crop of its 1920×1080 frames (SPEC §4): 1280×1024 at x = 320, y = 28.
+pub const ENDOVIS_CROP: Crop = Crop {
+    x: 320,
+    y: 28,
+    width: 1280,
+    height: 1024,
+};
+
 impl Default for Preprocess {
     fn default() -> Self {
         Self {
@@ -53,11 +61,16 @@ impl Default for Preprocess {
 }
 
 impl Preprocess {
-    /// The paper's preprocessing for a frame of `width × height`: the dVRK SD crop for 720×576 frames, none for
-    /// other sizes; output 256×320.
+    /// The preprocessing for a frame of `width × height`: the dVRK SD crop for 720×576 frames, EndoVis's
+    /// 1280×1024 crop for its 1920×1080 frames, none for other sizes; output 256×320.
     pub fn for_frame_size(width: u32, height: u32) -> Self {
+        let crop = match (width, height) {
+            (720, 576) => Some(DVRK_SD_CROP),
+            (1920, 1080) => Some(ENDOVIS_CROP),
+            _ => None,
+        };
         Self {
-            crop: ((width, height) == (720, 576)).then_some(DVRK_SD_CROP),
+            crop,
             ..Self::default()
         }
     }

@@ -2,6 +2,8 @@
 //!
 //! `cargo bench -p kinseg-groundtruth --bench greenscreen`. Past runs: see the header notes below.
 
+#![allow(clippy::unwrap_used)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use image::{GrayImage, Rgb, RgbImage};
 use kinseg_groundtruth::{GreenScreen, GreenScreenParams};

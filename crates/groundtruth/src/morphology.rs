@@ -12,28 +12,29 @@ pub struct Scratch {
     area: Vec<u32>,
 }
 
-fn pass(
-    src: &[u8],
-    dst: &mut [u8],
+/// The geometry of one pass: `lines` lines of `len` samples, line `l` starting at `l·stride`, samples `step` apart.
+#[derive(Clone, Copy)]
+struct Lines {
     len: usize,
     lines: usize,
     stride: usize,
     step: usize,
-    r: usize,
-    dilate: bool,
-) {
+}
+
+fn pass(src: &[u8], dst: &mut [u8], g: Lines, r: usize, dilate: bool) {
     // For each line (row or column), a window of 2r+1 samples; `outside` is how a sample beyond the edge counts.
     let outside = u32::from(!dilate);
     let full = 2 * r as u32 + 1;
-    for line in 0..lines {
-        let base = line * stride;
-        let at = |i: usize| u32::from(src[base + i * step] != 0);
+    let len = g.len;
+    for line in 0..g.lines {
+        let base = line * g.stride;
+        let at = |i: usize| u32::from(src[base + i * g.step] != 0);
         let mut count: u32 = outside * r as u32
             + (0..=r.min(len - 1)).map(at).sum::<u32>()
             + outside * r.saturating_sub(len - 1) as u32;
         for i in 0..len {
             let v = if dilate { count > 0 } else { count == full };
-            dst[base + i * step] = if v { 255 } else { 0 };
+            dst[base + i * g.step] = if v { 255 } else { 0 };
             // Slide: drop i − r, add i + r + 1.
             let leaving = if i >= r { at(i - r) } else { outside };
             let entering = if i + r + 1 < len {
@@ -51,8 +52,20 @@ fn square(mask: &mut [u8], w: usize, h: usize, r: usize, dilate: bool, s: &mut S
         return;
     }
     s.tmp.resize(mask.len(), 0);
-    pass(mask, &mut s.tmp, w, h, w, 1, r, dilate);
-    pass(&s.tmp, mask, h, w, 1, w, r, dilate);
+    let rows = Lines {
+        len: w,
+        lines: h,
+        stride: w,
+        step: 1,
+    };
+    let cols = Lines {
+        len: h,
+        lines: w,
+        stride: 1,
+        step: w,
+    };
+    pass(mask, &mut s.tmp, rows, r, dilate);
+    pass(&s.tmp, mask, cols, r, dilate);
 }
 
 /// Dilation with a (2r+1)² square.

@@ -1,6 +1,8 @@
 //! kinseg-groundtruth tests: exact threshold semantics, morphology against a brute-force reference, a green-screen
 //! scene with known truth, folder jobs and their errors.
 
+#![allow(clippy::unwrap_used)]
+
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use kinseg_groundtruth::morphology::{self, Scratch};
 use kinseg_groundtruth::{
@@ -139,8 +141,7 @@ fn green_scene(seed: u64) -> (RgbImage, RgbImage, GrayImage) {
             // A shaft from the left edge and a jaw-like wedge: inside when below one line and above another.
             let (fx, fy) = (x as f64, y as f64);
             let shaft = (fy - (0.3 * fx + 200.0)).abs() < 22.0 && fx < 460.0;
-            let jaw = fx >= 460.0
-                && fx < 540.0
+            let jaw = (460.0..540.0).contains(&fx)
                 && (fy - (0.3 * fx + 200.0)).abs() < 22.0 - 0.2 * (fx - 460.0);
             let tool = shaft || jaw;
             truth.put_pixel(x, y, Luma([if tool { 255 } else { 0 }]));

@@ -3,6 +3,8 @@
 //! `cargo bench -p kinseg-kinematics --bench fk`. Results of past runs (2-core AVX-512 dev machine, release):
 //! - see the issue notes; numbers are filled in from the run that accompanies each change.
 
+#![allow(clippy::unwrap_used)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinseg_kinematics::{Psm, PsmFrames};
 use std::hint::black_box;

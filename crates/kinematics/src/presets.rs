@@ -4,6 +4,9 @@
 //! and `share/kinematic/ecm.json`, with the yaw limit of SPEC §2 (±1.588 rad, the PSM's mechanical range; newer
 //! JSON files widen it to ±4.712). dVRK writes 1.5708 for π/2 and so do we: the difference is ≤ 1.2 µm at the tip.
 
+// The dVRK's own files write 1.5708 for π/2 and kinseg reproduces them exactly (SPEC §2).
+#![allow(clippy::approx_constant)]
+
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::dh::{DhLink, Joint, JointKind, SerialChain};

@@ -5,6 +5,9 @@
 //! `k_sin.c` / `k_cos.c`, Sun Microsystems, freely redistributable). Within 1 ulp of libm for joint-sized angles;
 //! angles beyond ±1e5 rad and non-finite values fall back to libm.
 
+// fdlibm's constants, digit for digit as published.
+#![allow(clippy::excessive_precision, clippy::approx_constant)]
+
 // fdlibm __kernel_sin
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
 const S2: f64 = 8.333_333_333_322_489_461_24e-03;
@@ -20,7 +23,7 @@ const C4: f64 = -2.755_731_435_139_066_330_35e-07;
 const C5: f64 = 2.087_572_321_298_174_827_90e-09;
 const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 // fdlibm e_rem_pio2: π/2 in three parts
-const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-01;
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
@@ -45,7 +48,7 @@ fn kernel_cos(x: f64, y: f64) -> f64 {
 /// `(sin x, cos x)`.
 #[inline]
 pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() <= 1e5) {
+    if x.is_nan() || x.abs() > 1e5 {
         return x.sin_cos();
     }
     let n = (x * INV_PIO2).round();

@@ -60,11 +60,7 @@ pub fn parse_matrix(
             continue;
         }
         let mut cells = Vec::new();
-        for (c, token) in line
-            .split(',')
-            .flat_map(|part| split_comma_field(part))
-            .enumerate()
-        {
+        for (c, token) in line.split(',').flat_map(split_comma_field).enumerate() {
             let column = c + 1;
             let location = format!("{source}:{line_no}:{column}");
             let Some(token) = token else {
@@ -162,15 +158,16 @@ pub fn parse_matrix(
     };
     let mut positions = Vec::with_capacity(num_joints * steps);
     let mut origins = Vec::with_capacity(num_joints * steps);
-    for s in 0..steps {
-        for j in 0..num_joints {
-            let cell = match layout {
-                Layout::JointsByRows => &rows[j][s],
-                Layout::JointsByColumns => &rows[s][j],
-            };
-            positions.push(cell.value);
-            origins.push(cell.origin);
-        }
+    let cell = |s: usize, j: usize| match layout {
+        Layout::JointsByRows => &rows[j][s],
+        Layout::JointsByColumns => &rows[s][j],
+    };
+    for cell in (0..steps)
+        .flat_map(|s| (0..num_joints).map(move |j| (s, j)))
+        .map(|(s, j)| cell(s, j))
+    {
+        positions.push(cell.value);
+        origins.push(cell.origin);
     }
     Ok(JointTrajectory::new(kind, source, num_joints, positions, None)?.with_origins(origins))
 }

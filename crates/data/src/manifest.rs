@@ -1,0 +1,675 @@
+//! Dataset layouts and manifests.
+//!
+//! # kinseg's layout
+//! A dataset folder holds `manifest.toml` and one folder per video:
+//! ```text
+//! manifest.toml
+//! video01/frames/000.png …           the laparoscopic frames
+//! video01/ground_truth/000.png …     0/255 tool masks (green screen)
+//! video01/simulation/000.png …       simulated masks rendered from the recorded kinematics
+//! video01/kinematics/psm1.txt psm2.txt ecm.txt   the paper's 7×N / 4×N matrices
+//! video01/rig.toml video01/camera.toml            optional
+//! ```
+//! # The manifest
+//! ```toml
+//! name = "my-dvrk-data"
+//! frame_width = 720            # optional: every frame must have this size
+//! frame_height = 576
+//! [[videos]]
+//! name = "video01"
+//! split = "train"              # train | val | test
+//! frames = "video01/frames"    # folders and files relative to the manifest's folder (or absolute)
+//! ground_truth = "video01/ground_truth"
+//! simulation = "video01/simulation"        # optional
+//! ground_truth_name = "{stem}.png"         # optional: how a frame's stem maps to its mask's file name
+//! simulation_name = "{stem}.png"           # optional
+//! rig = "video01/rig.toml"                 # optional
+//! camera = "video01/camera.toml"           # optional
+//! [videos.kinematics]                      # optional
+//! psm1 = "video01/kinematics/psm1.txt"
+//! psm2 = "video01/kinematics/psm2.txt"
+//! ecm = "video01/kinematics/ecm.txt"
+//! ```
+//! A manifest can point anywhere, so releases whose layout is not ours (UCL's) are read by writing one.
+//! Opening checks everything and reports every problem at once, each with its path.
+//!
+//! # EndoVis 2017
+//! [`open_endovis2017`] reads `instrument_dataset_K/left_frames/frameNNN.png` with the masks
+//! `instrument_dataset_K/ground_truth/<Tool>_labels/frameNNN.png`; a pixel is tool when any label image but
+//! `Other_labels` is non-zero there.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use image::GrayImage;
+use serde::{Deserialize, Serialize};
+
+use crate::error::DataError;
+
+/// Which part of the experiment a video belongs to. Splits are by whole videos, never by frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Training.
+    Train,
+    /// Validation (model selection).
+    Val,
+    /// Test (reported).
+    Test,
+}
+
+impl std::str::FromStr for Split {
+    type Err = DataError;
+    fn from_str(s: &str) -> Result<Self, DataError> {
+        match s {
+            "train" => Ok(Self::Train),
+            "val" | "validation" => Ok(Self::Val),
+            "test" => Ok(Self::Test),
+            other => Err(DataError::Invalid(format!(
+                "unknown split {other:?}; expected train, val or test"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Train => "train",
+            Self::Val => "val",
+            Self::Test => "test",
+        })
+    }
+}
+
+/// Kinematics files of one video.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinematicsFiles {
+    /// PSM1's matrix.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub psm1: Option<PathBuf>,
+    /// PSM2's matrix.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub psm2: Option<PathBuf>,
+    /// PSM3's matrix.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub psm3: Option<PathBuf>,
+    /// The ECM's matrix.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ecm: Option<PathBuf>,
+}
+
+impl KinematicsFiles {
+    /// The PSM files by arm name (`PSM1`, …).
+    pub fn psms(&self) -> Vec<(&'static str, &Path)> {
+        [
+            ("PSM1", &self.psm1),
+            ("PSM2", &self.psm2),
+            ("PSM3", &self.psm3),
+        ]
+        .into_iter()
+        .filter_map(|(n, p)| p.as_deref().map(|p| (n, p)))
+        .collect()
+    }
+}
+
+/// One video as the manifest file spells it (paths as written).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VideoEntry {
+    /// Unique name.
+    pub name: String,
+    /// train, val or test.
+    pub split: Split,
+    /// Frames folder.
+    pub frames: PathBuf,
+    /// Ground-truth folder.
+    pub ground_truth: PathBuf,
+    /// Simulated-mask folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation: Option<PathBuf>,
+    /// Mask file name from the frame's stem (`{stem}` is replaced); default `{stem}.png`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_truth_name: Option<String>,
+    /// Simulated-mask file name from the frame's stem; default `{stem}.png`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation_name: Option<String>,
+    /// Kinematics files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kinematics: Option<KinematicsFiles>,
+    /// Rig file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<PathBuf>,
+    /// Camera file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<PathBuf>,
+}
+
+/// The manifest file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Dataset name.
+    pub name: String,
+    /// Expected frame width (px), if all frames share one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_width: Option<u32>,
+    /// Expected frame height (px).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_height: Option<u32>,
+    /// The videos.
+    pub videos: Vec<VideoEntry>,
+}
+
+/// One frame with its masks (resolved paths).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameRecord {
+    /// The frame's stem (`000`), also the name of its outputs.
+    pub name: String,
+    /// The frame image.
+    pub frame: PathBuf,
+    /// Ground-truth images: tool where any of them is non-zero (one file in kinseg's layout; several label
+    /// images in EndoVis).
+    pub ground_truth: Vec<PathBuf>,
+    /// The simulated mask.
+    pub simulation: Option<PathBuf>,
+}
+
+/// One video with its frames (resolved, validated).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Video {
+    /// Name.
+    pub name: String,
+    /// Split.
+    pub split: Split,
+    /// Frames in natural order.
+    pub frames: Vec<FrameRecord>,
+    /// Kinematics files (resolved).
+    pub kinematics: Option<KinematicsFiles>,
+    /// Rig file (resolved).
+    pub rig: Option<PathBuf>,
+    /// Camera file (resolved).
+    pub camera: Option<PathBuf>,
+    /// Frame size (width, height).
+    pub frame_size: (u32, u32),
+}
+
+/// A validated dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Where it was read from (the manifest file, or the EndoVis root).
+    pub source: PathBuf,
+    /// Name.
+    pub name: String,
+    /// Videos in manifest order.
+    pub videos: Vec<Video>,
+}
+
+impl Dataset {
+    /// The videos of one split.
+    pub fn split(&self, split: Split) -> impl Iterator<Item = &Video> {
+        self.videos.iter().filter(move |v| v.split == split)
+    }
+
+    /// Opens a dataset folder (its `manifest.toml`) or a manifest file, checking every file it names.
+    pub fn open(path: &Path) -> Result<Self, DataError> {
+        let manifest_path = if path.is_dir() {
+            path.join("manifest.toml")
+        } else {
+            path.to_path_buf()
+        };
+        let text = std::fs::read_to_string(&manifest_path).map_err(|source| DataError::Read {
+            path: manifest_path.clone(),
+            source,
+        })?;
+        let manifest: Manifest = toml::from_str(&text).map_err(|e| DataError::Parse {
+            location: match e.span() {
+                Some(span) => {
+                    let before = &text[..span.start.min(text.len())];
+                    format!(
+                        "{}:{}",
+                        manifest_path.display(),
+                        before.matches('\n').count() + 1
+                    )
+                }
+                None => manifest_path.display().to_string(),
+            },
+            message: e.message().to_string(),
+        })?;
+        let base = manifest_path
+            .parent()
+            .unwrap_or(Path::new("."))
+            .to_path_buf();
+        resolve(&manifest, &base, &manifest_path)
+    }
+}
+
+/// Natural order: digit runs compare as numbers (`frame2` < `frame10`).
+pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    let (mut a, mut b) = (a.as_bytes(), b.as_bytes());
+    loop {
+        match (a.first(), b.first()) {
+            (None, None) => return std::cmp::Ordering::Equal,
+            (None, _) => return std::cmp::Ordering::Less,
+            (_, None) => return std::cmp::Ordering::Greater,
+            (Some(x), Some(y)) if x.is_ascii_digit() && y.is_ascii_digit() => {
+                let da = a.iter().take_while(|c| c.is_ascii_digit()).count();
+                let db = b.iter().take_while(|c| c.is_ascii_digit()).count();
+                let (na, nb) = (trim_zeros(&a[..da]), trim_zeros(&b[..db]));
+                let ord = na.len().cmp(&nb.len()).then(na.cmp(nb)).then(da.cmp(&db));
+                if ord != std::cmp::Ordering::Equal {
+                    return ord;
+                }
+                a = &a[da..];
+                b = &b[db..];
+            }
+            (Some(x), Some(y)) => {
+                if x != y {
+                    return x.cmp(y);
+                }
+                a = &a[1..];
+                b = &b[1..];
+            }
+        }
+    }
+}
+
+fn trim_zeros(d: &[u8]) -> &[u8] {
+    let k = d.iter().take_while(|&&c| c == b'0').count();
+    &d[k.min(d.len().saturating_sub(1))..]
+}
+
+/// PNG files in `dir`, naturally sorted, as (stem, path).
+fn pngs(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        if path.is_file()
+            && path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+        {
+            if let Some(stem) = path.file_stem() {
+                out.push((stem.to_string_lossy().into_owned(), path));
+            }
+        }
+    }
+    out.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+    Ok(out)
+}
+
+fn join(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
+}
+
+fn size_of(path: &Path, problems: &mut Vec<String>) -> Option<(u32, u32)> {
+    match image::image_dimensions(path) {
+        Ok(d) => Some(d),
+        Err(e) => {
+            problems.push(format!("{}: not a readable image ({e})", path.display()));
+            None
+        }
+    }
+}
+
+fn resolve(manifest: &Manifest, base: &Path, source: &Path) -> Result<Dataset, DataError> {
+    let mut problems = Vec::new();
+    let mut videos = Vec::new();
+    let mut seen = BTreeMap::new();
+    if manifest.videos.is_empty() {
+        problems.push(format!("{}: lists no videos", source.display()));
+    }
+    for entry in &manifest.videos {
+        if seen.insert(entry.name.clone(), ()).is_some() {
+            problems.push(format!(
+                "{}: video name {:?} appears twice",
+                source.display(),
+                entry.name
+            ));
+        }
+        if let Some(v) = resolve_video(manifest, entry, base, &mut problems) {
+            videos.push(v);
+        }
+    }
+    if problems.is_empty() {
+        Ok(Dataset {
+            source: source.to_path_buf(),
+            name: manifest.name.clone(),
+            videos,
+        })
+    } else {
+        Err(DataError::Dataset {
+            root: source.to_path_buf(),
+            problems,
+        })
+    }
+}
+
+fn mask_name(pattern: Option<&str>, stem: &str) -> String {
+    pattern.unwrap_or("{stem}.png").replace("{stem}", stem)
+}
+
+fn resolve_video(
+    manifest: &Manifest,
+    e: &VideoEntry,
+    base: &Path,
+    problems: &mut Vec<String>,
+) -> Option<Video> {
+    let before = problems.len();
+    let frames_dir = join(base, &e.frames);
+    let gt_dir = join(base, &e.ground_truth);
+    let sim_dir = e.simulation.as_deref().map(|p| join(base, p));
+    let frames = match pngs(&frames_dir) {
+        Ok(f) if f.is_empty() => {
+            problems.push(format!(
+                "{}: no PNG frames (video {})",
+                frames_dir.display(),
+                e.name
+            ));
+            Vec::new()
+        }
+        Ok(f) => f,
+        Err(err) => {
+            problems.push(format!(
+                "{}: cannot read frames folder of video {} ({err})",
+                frames_dir.display(),
+                e.name
+            ));
+            Vec::new()
+        }
+    };
+    for dir in std::iter::once(&gt_dir).chain(sim_dir.as_ref()) {
+        if !dir.is_dir() {
+            problems.push(format!(
+                "{}: folder of video {} does not exist",
+                dir.display(),
+                e.name
+            ));
+        }
+    }
+    let mut records = Vec::with_capacity(frames.len());
+    let expected = match (manifest.frame_width, manifest.frame_height) {
+        (Some(w), Some(h)) => Some((w, h)),
+        _ => None,
+    };
+    let mut video_size = None;
+    for (stem, frame) in &frames {
+        let gt = gt_dir.join(mask_name(e.ground_truth_name.as_deref(), stem));
+        let sim = sim_dir
+            .as_ref()
+            .map(|d| d.join(mask_name(e.simulation_name.as_deref(), stem)));
+        let Some(size) = size_of(frame, problems) else {
+            continue;
+        };
+        let reference = expected.or(video_size).unwrap_or(size);
+        video_size.get_or_insert(size);
+        if size != reference {
+            problems.push(format!(
+                "{}: frame is {}×{}, expected {}×{}",
+                frame.display(),
+                size.0,
+                size.1,
+                reference.0,
+                reference.1
+            ));
+        }
+        for (kind, mask) in
+            std::iter::once(("ground truth", &gt)).chain(sim.iter().map(|s| ("simulated mask", s)))
+        {
+            if !mask.is_file() {
+                if mask.parent().is_some_and(Path::is_dir) {
+                    problems.push(format!(
+                        "{}: {kind} of frame {} is missing",
+                        mask.display(),
+                        frame.display()
+                    ));
+                }
+            } else if let Some(ms) = size_of(mask, problems) {
+                if ms != size {
+                    problems.push(format!(
+                        "{}: {kind} is {}×{} but its frame {} is {}×{}",
+                        mask.display(),
+                        ms.0,
+                        ms.1,
+                        frame.display(),
+                        size.0,
+                        size.1
+                    ));
+                }
+            }
+        }
+        records.push(FrameRecord {
+            name: stem.clone(),
+            frame: frame.clone(),
+            ground_truth: vec![gt],
+            simulation: sim,
+        });
+    }
+    let kinematics = e.kinematics.as_ref().map(|k| KinematicsFiles {
+        psm1: k.psm1.as_deref().map(|p| join(base, p)),
+        psm2: k.psm2.as_deref().map(|p| join(base, p)),
+        psm3: k.psm3.as_deref().map(|p| join(base, p)),
+        ecm: k.ecm.as_deref().map(|p| join(base, p)),
+    });
+    if let Some(k) = &kinematics {
+        check_kinematics(k, records.len(), &e.name, problems);
+    }
+    let rig = e.rig.as_deref().map(|p| join(base, p));
+    let camera = e.camera.as_deref().map(|p| join(base, p));
+    for file in rig.iter().chain(camera.iter()) {
+        if !file.is_file() {
+            problems.push(format!(
+                "{}: file of video {} does not exist",
+                file.display(),
+                e.name
+            ));
+        }
+    }
+    (problems.len() == before).then(|| Video {
+        name: e.name.clone(),
+        split: e.split,
+        frames: records,
+        kinematics,
+        rig,
+        camera,
+        frame_size: video_size.unwrap_or((0, 0)),
+    })
+}
+
+fn check_kinematics(k: &KinematicsFiles, frames: usize, video: &str, problems: &mut Vec<String>) {
+    use kinseg_kinematics::readers::matrix::read_matrix;
+    use kinseg_kinematics::ArmKind;
+    let files = k
+        .psms()
+        .into_iter()
+        .map(|(_, p)| (ArmKind::Psm, p))
+        .chain(k.ecm.as_deref().map(|p| (ArmKind::Ecm, p)));
+    for (kind, path) in files {
+        match read_matrix(path, kind, None) {
+            Ok(t) if t.num_steps() < frames => problems.push(format!(
+                "{}: {} time steps for the {frames} frames of video {video}",
+                path.display(),
+                t.num_steps()
+            )),
+            Ok(_) => {}
+            Err(e) => problems.push(e.to_string()),
+        }
+    }
+}
+
+/// Reads a frame's ground truth: the union (non-zero = tool) of its label images, as a 0/255 mask.
+pub fn load_ground_truth(record: &FrameRecord) -> Result<GrayImage, DataError> {
+    let mut out: Option<GrayImage> = None;
+    for path in &record.ground_truth {
+        let m = read_gray(path)?;
+        match &mut out {
+            None => {
+                out = Some(GrayImage::from_fn(m.width(), m.height(), |x, y| {
+                    image::Luma([if m.get_pixel(x, y).0[0] != 0 { 255 } else { 0 }])
+                }))
+            }
+            Some(acc) => {
+                if acc.dimensions() != m.dimensions() {
+                    return Err(DataError::Invalid(format!(
+                        "{}: label image is {}×{}, the frame's other labels are {}×{}",
+                        path.display(),
+                        m.width(),
+                        m.height(),
+                        acc.width(),
+                        acc.height()
+                    )));
+                }
+                for (a, b) in acc.iter_mut().zip(m.iter()) {
+                    if *b != 0 {
+                        *a = 255;
+                    }
+                }
+            }
+        }
+    }
+    out.ok_or_else(|| {
+        DataError::Invalid(format!(
+            "{}: frame has no ground-truth image",
+            record.frame.display()
+        ))
+    })
+}
+
+/// Reads a PNG as 8-bit grey.
+pub fn read_gray(path: &Path) -> Result<GrayImage, DataError> {
+    Ok(decode(path)?.into_luma8())
+}
+
+/// Reads a PNG as 8-bit RGB.
+pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
+    Ok(decode(path)?.into_rgb8())
+}
+
+fn decode(path: &Path) -> Result<image::DynamicImage, DataError> {
+    let bytes = std::fs::read(path).map_err(|source| DataError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    image::load_from_memory(&bytes).map_err(|e| DataError::Decode {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Reads the EndoVis 2017 training layout under `root` (`instrument_dataset_K/…`). Videos are split as
+/// `splits` says (by dataset folder name, e.g. `instrument_dataset_1 → Train`); unlisted ones go to `Test`.
+pub fn open_endovis2017(
+    root: &Path,
+    splits: &BTreeMap<String, Split>,
+) -> Result<Dataset, DataError> {
+    let mut problems = Vec::new();
+    let mut dirs: Vec<PathBuf> = match std::fs::read_dir(root) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.is_dir()
+                    && p.file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with("instrument_dataset_"))
+            })
+            .collect(),
+        Err(source) => {
+            return Err(DataError::Read {
+                path: root.to_path_buf(),
+                source,
+            })
+        }
+    };
+    dirs.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
+    if dirs.is_empty() {
+        problems.push(format!(
+            "{}: no instrument_dataset_K folders",
+            root.display()
+        ));
+    }
+    let mut videos = Vec::new();
+    for dir in dirs {
+        let name = dir
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        let frames_dir = dir.join("left_frames");
+        let gt_root = dir.join("ground_truth");
+        let frames = match pngs(&frames_dir) {
+            Ok(f) => f,
+            Err(e) => {
+                problems.push(format!("{}: cannot read ({e})", frames_dir.display()));
+                continue;
+            }
+        };
+        let mut label_dirs: Vec<PathBuf> = match std::fs::read_dir(&gt_root) {
+            Ok(rd) => rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.is_dir()
+                        && p.file_name().is_some_and(|n| {
+                            let n = n.to_string_lossy();
+                            n.ends_with("_labels") && n != "Other_labels"
+                        })
+                })
+                .collect(),
+            Err(e) => {
+                problems.push(format!("{}: cannot read ({e})", gt_root.display()));
+                continue;
+            }
+        };
+        label_dirs.sort();
+        let mut records = Vec::new();
+        let mut size = None;
+        for (stem, frame) in frames {
+            let file = format!("{stem}.png");
+            let gts: Vec<PathBuf> = label_dirs
+                .iter()
+                .map(|d| d.join(&file))
+                .filter(|p| p.is_file())
+                .collect();
+            if gts.is_empty() {
+                problems.push(format!(
+                    "{}: no label image for this frame under {}",
+                    frame.display(),
+                    gt_root.display()
+                ));
+            }
+            if size.is_none() {
+                size = size_of(&frame, &mut problems);
+            }
+            records.push(FrameRecord {
+                name: stem,
+                frame,
+                ground_truth: gts,
+                simulation: None,
+            });
+        }
+        videos.push(Video {
+            split: splits.get(&name).copied().unwrap_or(Split::Test),
+            name,
+            frames: records,
+            kinematics: None,
+            rig: None,
+            camera: None,
+            frame_size: size.unwrap_or((0, 0)),
+        });
+    }
+    if problems.is_empty() {
+        Ok(Dataset {
+            source: root.to_path_buf(),
+            name: "EndoVis 2017".into(),
+            videos,
+        })
+    } else {
+        Err(DataError::Dataset {
+            root: root.to_path_buf(),
+            problems,
+        })
+    }
+}
