@@ -23,12 +23,21 @@ enum Command {
     Fk(cmd::fk::FkArgs),
     /// IoU and Dice of predicted masks against ground truth, per video and overall (median / IQR).
     Eval(cmd::eval::EvalArgs),
+    /// Green-screen ground truth: tool masks from the L1 difference of each frame to a tool-free background.
+    Groundtruth(cmd::groundtruth::GroundTruthArgs),
+    /// Agreement (IoU per frame, median / IQR) of two mask folders of the same motion.
+    Agreement(cmd::groundtruth::AgreementArgs),
+    /// Seeded fBm smoke over a folder of frames.
+    Smoke(cmd::smoke::SmokeArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => cmd::fk::run(&args),
         Command::Eval(args) => cmd::eval::run(&args),
+        Command::Groundtruth(args) => cmd::groundtruth::run(&args),
+        Command::Agreement(args) => cmd::groundtruth::run_agreement(&args),
+        Command::Smoke(args) => cmd::smoke::run(&args),
     }
 }
 

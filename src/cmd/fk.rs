@@ -9,7 +9,8 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use kinseg_kinematics::dh::isometry_to_rows;
-use kinseg_kinematics::readers::matrix::{read_matrix, Layout};
+use kinseg_kinematics::readers::matrix::Layout;
+use kinseg_kinematics::readers::read_trajectory;
 use kinseg_kinematics::{ecm, ArmKind, Psm, Scope};
 
 /// Which arm.
@@ -55,7 +56,8 @@ pub struct FkArgs {
         required_unless_present = "file"
     )]
     q: Option<String>,
-    /// A recorded joint matrix (7×N / 6×N for the PSM, 4×N for the ECM; N×7 … detected, or set --layout).
+    /// A recording: the paper's joint matrix (7×N / 6×N for the PSM, 4×N for the ECM; N×7 … detected, or set
+    /// --layout), or a `.csv` export of a `measured_js` topic.
     #[arg(long)]
     file: Option<PathBuf>,
     /// The matrix layout, required when the shape is ambiguous (e.g. 7×7).
@@ -128,7 +130,7 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
         ArmArg::Psm => ArmKind::Psm,
         ArmArg::Ecm => ArmKind::Ecm,
     };
-    let trajectory = read_matrix(path, kind, layout)?;
+    let trajectory = read_trajectory(path, kind, layout)?;
     match args.arm {
         ArmArg::Psm => trajectory.check_psm(&psm, args.allow_out_of_limits)?,
         ArmArg::Ecm => trajectory.check_chain(&ecm_chain, args.allow_out_of_limits)?,

@@ -2,3 +2,6 @@
 
 pub mod eval;
 pub mod fk;
+pub mod groundtruth;
+pub mod progress;
+pub mod smoke;

@@ -62,6 +62,23 @@ pub fn read_gray(path: &Path) -> Result<GrayImage, GroundTruthError> {
 
 /// Writes a grey PNG atomically: a temporary file in the same folder, renamed over `path` once complete.
 pub fn write_gray_atomic(path: &Path, mask: &GrayImage) -> Result<(), GroundTruthError> {
+    write_png_atomic(path, mask.as_raw(), mask.width(), mask.height(), image::ExtendedColorType::L8)
+}
+
+/// Writes an RGB PNG atomically.
+pub fn write_rgb_atomic(path: &Path, frame: &RgbImage) -> Result<(), GroundTruthError> {
+    write_png_atomic(path, frame.as_raw(), frame.width(), frame.height(), image::ExtendedColorType::Rgb8)
+}
+
+/// Writes raw 8-bit pixels as a PNG atomically (fast compression): a temporary file in the same folder, renamed
+/// over `path` once complete, so an interrupted run never leaves a truncated file under the final name.
+pub fn write_png_atomic(
+    path: &Path,
+    raw: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> Result<(), GroundTruthError> {
     let werr = |source| GroundTruthError::Write {
         path: path.to_path_buf(),
         source,
@@ -81,13 +98,7 @@ pub fn write_gray_atomic(path: &Path, mask: &GrayImage) -> Result<(), GroundTrut
             image::codecs::png::CompressionType::Fast,
             image::codecs::png::FilterType::Adaptive,
         );
-        image::ImageEncoder::write_image(
-            encoder,
-            mask.as_raw(),
-            mask.width(),
-            mask.height(),
-            image::ExtendedColorType::L8,
-        )
+        image::ImageEncoder::write_image(encoder, raw, width, height, color)
         .map_err(|e| werr(std::io::Error::other(e)))?;
     }
     tmp.persist(path).map_err(|e| werr(e.error))?;
