@@ -53,6 +53,9 @@ pub enum DataError {
     /// Kinematics could not be read or are invalid.
     #[error(transparent)]
     Kinematics(#[from] kinseg_kinematics::KinematicsError),
+    /// Rendering failed.
+    #[error(transparent)]
+    Render(#[from] kinseg_render::RenderError),
     /// Ground truth could not be built.
     #[error(transparent)]
     GroundTruth(#[from] kinseg_groundtruth::GroundTruthError),

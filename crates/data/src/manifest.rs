@@ -29,6 +29,7 @@
 //! psm1 = "video01/kinematics/psm1.txt"
 //! psm2 = "video01/kinematics/psm2.txt"
 //! ecm = "video01/kinematics/ecm.txt"
+//! layout = "joints-by-rows"               # optional; detected from the shape otherwise
 //! ```
 //! A manifest can point anywhere, so releases whose layout is not ours (UCL's) are read by writing one.
 //! Opening checks everything and reports every problem at once, each with its path.
@@ -98,9 +99,24 @@ pub struct KinematicsFiles {
     /// The ECM's matrix.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ecm: Option<PathBuf>,
+    /// The matrices' layout: `joints-by-rows` (the paper's 7×N) or `joints-by-columns`; detected from the shape
+    /// when absent (a square matrix then fails).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layout: Option<String>,
 }
 
 impl KinematicsFiles {
+    /// The parsed layout (`None`: detect from the shape).
+    pub fn parsed_layout(
+        &self,
+    ) -> Result<Option<kinseg_kinematics::readers::matrix::Layout>, DataError> {
+        self.layout
+            .as_deref()
+            .map(str::parse)
+            .transpose()
+            .map_err(DataError::from)
+    }
+
     /// The PSM files by arm name (`PSM1`, …).
     pub fn psms(&self) -> Vec<(&'static str, &Path)> {
         [
@@ -455,6 +471,7 @@ fn resolve_video(
         psm2: k.psm2.as_deref().map(|p| join(base, p)),
         psm3: k.psm3.as_deref().map(|p| join(base, p)),
         ecm: k.ecm.as_deref().map(|p| join(base, p)),
+        layout: k.layout.clone(),
     });
     if let Some(k) = &kinematics {
         check_kinematics(k, records.len(), &e.name, problems);
@@ -484,13 +501,20 @@ fn resolve_video(
 fn check_kinematics(k: &KinematicsFiles, frames: usize, video: &str, problems: &mut Vec<String>) {
     use kinseg_kinematics::readers::matrix::read_matrix;
     use kinseg_kinematics::ArmKind;
+    let layout = match k.parsed_layout() {
+        Ok(l) => l,
+        Err(e) => {
+            problems.push(format!("video {video}: kinematics layout: {e}"));
+            return;
+        }
+    };
     let files = k
         .psms()
         .into_iter()
         .map(|(_, p)| (ArmKind::Psm, p))
         .chain(k.ecm.as_deref().map(|p| (ArmKind::Ecm, p)));
     for (kind, path) in files {
-        match read_matrix(path, kind, None) {
+        match read_matrix(path, kind, layout) {
             Ok(t) if t.num_steps() < frames => problems.push(format!(
                 "{}: {} time steps for the {frames} frames of video {video}",
                 path.display(),

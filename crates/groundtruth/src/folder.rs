@@ -62,12 +62,45 @@ pub fn read_gray(path: &Path) -> Result<GrayImage, GroundTruthError> {
 
 /// Writes a grey PNG atomically: a temporary file in the same folder, renamed over `path` once complete.
 pub fn write_gray_atomic(path: &Path, mask: &GrayImage) -> Result<(), GroundTruthError> {
-    write_png_atomic(path, mask.as_raw(), mask.width(), mask.height(), image::ExtendedColorType::L8)
+    write_png_atomic(
+        path,
+        mask.as_raw(),
+        mask.width(),
+        mask.height(),
+        image::ExtendedColorType::L8,
+    )
+}
+
+/// Writes bytes atomically: a temporary file in the same folder, renamed over `path` once complete.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), GroundTruthError> {
+    use std::io::Write;
+    let werr = |source| GroundTruthError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".kinseg-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(werr)?;
+    tmp.write_all(bytes).map_err(werr)?;
+    tmp.persist(path).map_err(|e| werr(e.error))?;
+    Ok(())
 }
 
 /// Writes an RGB PNG atomically.
 pub fn write_rgb_atomic(path: &Path, frame: &RgbImage) -> Result<(), GroundTruthError> {
-    write_png_atomic(path, frame.as_raw(), frame.width(), frame.height(), image::ExtendedColorType::Rgb8)
+    write_png_atomic(
+        path,
+        frame.as_raw(),
+        frame.width(),
+        frame.height(),
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 /// Writes raw 8-bit pixels as a PNG atomically (fast compression): a temporary file in the same folder, renamed
@@ -99,7 +132,7 @@ pub fn write_png_atomic(
             image::codecs::png::FilterType::Adaptive,
         );
         image::ImageEncoder::write_image(encoder, raw, width, height, color)
-        .map_err(|e| werr(std::io::Error::other(e)))?;
+            .map_err(|e| werr(std::io::Error::other(e)))?;
     }
     tmp.persist(path).map_err(|e| werr(e.error))?;
     Ok(())

@@ -15,8 +15,8 @@ pub mod morphology;
 
 pub use error::GroundTruthError;
 pub use folder::{
-    agreement_of_folders, masks_for_folder, png_files, read_gray, read_rgb, write_gray_atomic, write_png_atomic, write_rgb_atomic,
-    AgreementFrame, FolderSummary,
+    agreement_of_folders, masks_for_folder, png_files, read_gray, read_rgb, write_bytes_atomic,
+    write_gray_atomic, write_png_atomic, write_rgb_atomic, AgreementFrame, FolderSummary,
 };
 
 use image::{GrayImage, RgbImage};

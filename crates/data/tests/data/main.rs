@@ -5,3 +5,4 @@
 mod manifest;
 mod preprocess;
 mod smoke;
+mod synth;
