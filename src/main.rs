@@ -21,6 +21,8 @@ struct Cli {
 enum Command {
     /// Forward kinematics of a PSM (Large Needle Driver) or the ECM: tip pose in the arm's base frame.
     Fk(cmd::fk::FkArgs),
+    /// Simulated tool masks from recorded kinematics: one PNG per time step (optionally part labels, depth).
+    Render(cmd::render::RenderArgs),
     /// IoU and Dice of predicted masks against ground truth, per video and overall (median / IQR).
     Eval(cmd::eval::EvalArgs),
     /// Green-screen ground truth: tool masks from the L1 difference of each frame to a tool-free background.
@@ -29,15 +31,19 @@ enum Command {
     Agreement(cmd::groundtruth::AgreementArgs),
     /// Seeded fBm smoke over a folder of frames.
     Smoke(cmd::smoke::SmokeArgs),
+    /// A synthetic dVRK dataset: frames, green-screen ground truth, recorded kinematics, simulated masks.
+    Synth(cmd::synth::SynthArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => cmd::fk::run(&args),
+        Command::Render(args) => cmd::render::run(&args),
         Command::Eval(args) => cmd::eval::run(&args),
         Command::Groundtruth(args) => cmd::groundtruth::run(&args),
         Command::Agreement(args) => cmd::groundtruth::run_agreement(&args),
         Command::Smoke(args) => cmd::smoke::run(&args),
+        Command::Synth(args) => cmd::synth::run(&args),
     }
 }
 

@@ -1,0 +1,108 @@
+//! Masks per second, one core: two procedural Large Needle Drivers (default rig, PSM1 and PSM2 near the image
+//! centre with the jaws open), binary mask; plus the labels + depth path and 2× supersampling for reference.
+//! Scene building (forward kinematics) is measured separately.
+//!
+//! Run: `cargo bench -p kinseg-render`. Targets (issue 3): ≥ 2,000 masks/s at 320×256, ≥ 500/s at 720×576.
+//!
+//! # Past runs
+//! Release (`cargo bench`), one thread, 2-core AMD EPYC VM shared with other builds (load average 2–3, so
+//! expect ±15 %). Masks per second, two tools (mean of criterion's estimate):
+//!
+//! | run | mask 320×256 | mask 720×576 | +labels+depth 320×256 / 720×576 | supersample 2: 320×256 / 720×576 | scene build |
+//! |---|---|---|---|---|---|
+//! | first scanline version | 2,580 | 1,850 | 2,900 / 1,090 | 250 / 35 | — |
+//! | + back faces only inside the near-plane cut | 6,180 | 3,190 | 4,360 / 1,560 | 775 / 176 | 1.6 µs |
+//! | + exact integer DDA spans, box-count resolve (quiet machine) | 7,230 | 3,740 | 4,950 / 1,670 | 1,570 / 439 | 1.9 µs |
+//! | same code, loaded machine | 6,030 | 3,620 | 4,450 / 1,740 | 1,480 / 398 | 1.6 µs |
+//!
+//! Targets met with margin: ×3.0–3.6 at 320×256, ×7.2–7.5 at 720×576.
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use kinseg_kinematics::{Psm, Rig};
+use kinseg_render::{
+    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
+};
+
+const PSM1_Q: [f64; 7] = [0.75, 0.0, 0.16, 0.3, 0.2, -0.1, 0.5];
+const PSM2_Q: [f64; 7] = [-0.65, -0.05, 0.16, -0.3, -0.2, 0.1, 0.3];
+
+fn builder() -> SceneBuilder {
+    SceneBuilder::new(
+        Rig::default(),
+        Psm::large_needle_driver(),
+        Arc::new(ToolModel::large_needle_driver()),
+    )
+}
+
+fn scene() -> Scene {
+    let arms: &[(&str, &[f64])] = &[("PSM1", &PSM1_Q), ("PSM2", &PSM2_Q)];
+    match builder().build(arms, None) {
+        Ok(s) => s,
+        Err(e) => panic!("scene: {e}"),
+    }
+}
+
+fn bench_masks(c: &mut Criterion) {
+    let scene = scene();
+    let mut group = c.benchmark_group("two_tools");
+    group.throughput(Throughput::Elements(1));
+    for (w, h) in [(320u32, 256u32), (720, 576)] {
+        let camera = match Camera::default().resized(w, h) {
+            Ok(c) => c,
+            Err(e) => panic!("camera: {e}"),
+        };
+        let n = camera.pixel_count();
+        let mut mask = vec![0u8; n];
+        let mut labels = vec![0u8; n];
+        let mut depth = vec![0f32; n];
+        let mut r = match Rasteriser::new(RasterOptions::default()) {
+            Ok(r) => r,
+            Err(e) => panic!("rasteriser: {e}"),
+        };
+        group.bench_function(format!("mask_{w}x{h}"), |b| {
+            b.iter(|| {
+                let mut t = RenderTarget::mask_only(&mut mask);
+                let _ = r.render(black_box(&scene), &camera, &mut t);
+            })
+        });
+        group.bench_function(format!("mask_labels_depth_{w}x{h}"), |b| {
+            b.iter(|| {
+                let mut t = RenderTarget {
+                    mask: &mut mask,
+                    labels: Some(&mut labels),
+                    depth_m: Some(&mut depth),
+                };
+                let _ = r.render(black_box(&scene), &camera, &mut t);
+            })
+        });
+        let mut ss = match Rasteriser::new(RasterOptions {
+            supersample: 2,
+            ..RasterOptions::default()
+        }) {
+            Ok(r) => r,
+            Err(e) => panic!("rasteriser: {e}"),
+        };
+        group.bench_function(format!("mask_supersample2_{w}x{h}"), |b| {
+            b.iter(|| {
+                let mut t = RenderTarget::mask_only(&mut mask);
+                let _ = ss.render(black_box(&scene), &camera, &mut t);
+            })
+        });
+    }
+    group.finish();
+
+    let b = builder();
+    let mut s = Scene::default();
+    let arms: &[(&str, &[f64])] = &[("PSM1", &PSM1_Q), ("PSM2", &PSM2_Q)];
+    c.bench_function("scene_build_two_tools", |bench| {
+        bench.iter(|| {
+            let _ = b.build_into(black_box(arms), None, &mut s);
+        })
+    });
+}
+
+criterion_group!(benches, bench_masks);
+criterion_main!(benches);

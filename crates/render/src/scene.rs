@@ -1,0 +1,122 @@
+//! What a renderer draws: tools with their frames in the OpenCV camera frame, and the helper that builds them
+//! from a rig, a PSM model and joint values (used by the CLI and the synthetic-dataset generator).
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use kinseg_kinematics::{Psm, PsmFrames, Rig};
+use nalgebra::Isometry3;
+
+use crate::camera::{Camera, StereoView};
+use crate::error::Result;
+use crate::geometry::{AttachFrame, ToolModel};
+
+/// One tool in the scene.
+#[derive(Debug, Clone)]
+pub struct SceneTool {
+    /// Its geometry.
+    pub model: Arc<ToolModel>,
+    /// Its frames **in the OpenCV camera frame** (x right, y down, z forward): `links[k − 1]` is DH frame `k`,
+    /// `blades` the jaw blades. `tip` (`measured_cp`) is not drawn.
+    pub frames: PsmFrames,
+}
+
+impl SceneTool {
+    /// The pose of `frame` in the camera frame, if the tool has it.
+    pub fn frame(&self, frame: AttachFrame) -> Option<&Isometry3<f64>> {
+        match frame {
+            AttachFrame::Link(k) => self.frames.links.get(usize::from(k).checked_sub(1)?),
+            AttachFrame::Blade(k) => self.frames.blades.get(usize::from(k).checked_sub(1)?),
+        }
+    }
+}
+
+/// Tools to draw; reuse one across frames with [`SceneBuilder::build_into`].
+#[derive(Debug, Clone, Default)]
+pub struct Scene {
+    /// The tools, drawn in this order (later tools win depth ties).
+    pub tools: Vec<SceneTool>,
+}
+
+/// Builds scenes from joint values: PSM forward kinematics, the rig's arm placement (in the OpenCV camera frame,
+/// flipped once by [`Rig::psm_base_in_camera_cv`]) and the stereo view.
+#[derive(Debug, Clone)]
+pub struct SceneBuilder {
+    /// Arm bases and camera.
+    pub rig: Rig,
+    /// The PSM with its instrument's kinematics.
+    pub psm: Psm,
+    /// The geometry drawn for every arm without an entry in `arm_models`.
+    pub model: Arc<ToolModel>,
+    /// Per-arm geometry overrides (`"PSM2"` → another instrument).
+    pub arm_models: BTreeMap<String, Arc<ToolModel>>,
+    /// Left camera frame → the rendered view's frame (identity for the left view).
+    pub view_from_left: Isometry3<f64>,
+}
+
+impl SceneBuilder {
+    /// A builder for the left view.
+    pub fn new(rig: Rig, psm: Psm, model: Arc<ToolModel>) -> Self {
+        Self {
+            rig,
+            psm,
+            model,
+            arm_models: BTreeMap::new(),
+            view_from_left: Isometry3::identity(),
+        }
+    }
+
+    /// Renders `view` of `camera`'s stereo pair (the right view needs `camera.baseline_m`).
+    pub fn with_view(mut self, camera: &Camera, view: StereoView) -> Result<Self> {
+        self.view_from_left = camera.view_from_left(view)?;
+        Ok(self)
+    }
+
+    /// Checks that the rig places every arm in `arms` (`PSM1`, …), with the rig's own error naming what it has.
+    pub fn check_arms<'a>(&self, arms: impl IntoIterator<Item = &'a str>) -> Result<()> {
+        for arm in arms {
+            self.rig.psm_base_in_camera_cv(arm, None)?;
+        }
+        Ok(())
+    }
+
+    /// The scene for one time step: `arms` pairs arm names with joint vectors (6 values, or 7 with the jaw);
+    /// `ecm_q` moves the camera (`None`: where the rig puts it).
+    pub fn build(&self, arms: &[(&str, &[f64])], ecm_q: Option<&[f64; 4]>) -> Result<Scene> {
+        let mut scene = Scene::default();
+        self.build_into(arms, ecm_q, &mut scene)?;
+        Ok(scene)
+    }
+
+    /// [`SceneBuilder::build`] into an existing scene, reusing its buffers.
+    pub fn build_into(
+        &self,
+        arms: &[(&str, &[f64])],
+        ecm_q: Option<&[f64; 4]>,
+        scene: &mut Scene,
+    ) -> Result<()> {
+        scene.tools.truncate(arms.len());
+        for (i, (arm, q)) in arms.iter().enumerate() {
+            let base = self.view_from_left * self.rig.psm_base_in_camera_cv(arm, ecm_q)?;
+            let model = self.arm_models.get(*arm).unwrap_or(&self.model);
+            if scene.tools.len() <= i {
+                scene.tools.push(SceneTool {
+                    model: Arc::clone(model),
+                    frames: PsmFrames::default(),
+                });
+            } else if !Arc::ptr_eq(&scene.tools[i].model, model) {
+                scene.tools[i].model = Arc::clone(model);
+            }
+            let frames = &mut scene.tools[i].frames;
+            self.psm.frames_into(q, frames)?;
+            for link in &mut frames.links {
+                *link = base * *link;
+            }
+            for blade in &mut frames.blades {
+                *blade = base * *blade;
+            }
+            frames.tip = base * frames.tip;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,9 @@
+//! Integration tests of kinseg-render (one test binary: modules below).
+
+#![allow(clippy::unwrap_used)]
+
+mod analytic;
+mod common;
+mod files;
+mod golden;
+mod rig;

@@ -1,0 +1,250 @@
+//! `kinseg render`: simulated tool masks from recorded kinematics.
+//!
+//! One PNG per time step, named by zero-padded index (`000.png`, `001.png`, …, at least 3 digits, more when there
+//! are more than 1000 steps), each written atomically (`NNN.png.tmp`, then renamed). With `--parts` the EndoVis
+//! part labels (10 shaft, 20 wrist, 30 jaws) go to `parts/NNN.png`; with `--depth` the depth along the optical
+//! axis goes to `depth/NNN.png` as 16-bit PNG in units of 0.1 mm (value · 1e-4 = metres, 0 = no tool).
+//!
+//! Defaults: the rig of SPEC §2 (dVRK simulated set-up joints), the 720×576 camera with a 60° horizontal field of
+//! view, the procedural Large Needle Driver. Without `--ecm` the camera stays where the rig puts it. Frames are
+//! rendered in parallel; the same inputs give byte-identical files.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use image::{ImageBuffer, ImageFormat, Luma};
+use kinseg_kinematics::readers::matrix::Layout;
+use kinseg_kinematics::readers::read_trajectory;
+use kinseg_kinematics::{ArmKind, JointTrajectory, Psm, Rig};
+use kinseg_render::{
+    render_steps_par, Camera, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder,
+    StereoView, ToolModel,
+};
+
+/// Arguments of `kinseg render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// PSM1 joint recording: the paper's 7×N matrix (6 joints then the jaw; 6×N, N×7 … accepted) or a `.csv`
+    /// export of `measured_js`.
+    #[arg(long, value_name = "FILE")]
+    pub psm1: Option<PathBuf>,
+    /// PSM2 joint recording (same formats).
+    #[arg(long, value_name = "FILE")]
+    pub psm2: Option<PathBuf>,
+    /// ECM joint recording (4×N): moves the camera. Without it the camera stays where the rig puts it.
+    #[arg(long, value_name = "FILE")]
+    pub ecm: Option<PathBuf>,
+    /// Rig TOML (arm bases, scope); default: SPEC §2's simulated set-up joints.
+    #[arg(long, value_name = "FILE")]
+    pub rig: Option<PathBuf>,
+    /// Camera TOML (fx, fy, cx, cy, width, height, optional [distortion], baseline_m); default: 720×576, 60° HFOV.
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// Tool TOML with user meshes (STL/OBJ/DAE attached to DH frames); default: the procedural Large Needle Driver.
+    #[arg(long, value_name = "FILE")]
+    pub tool: Option<PathBuf>,
+    /// Also write part labels (10 shaft, 20 wrist, 30 jaws) to DIR/parts/NNN.png.
+    #[arg(long)]
+    pub parts: bool,
+    /// Also write depth (16-bit PNG, 0.1 mm units, 0 = no tool) to DIR/depth/NNN.png.
+    #[arg(long)]
+    pub depth: bool,
+    /// Output folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Supersampling factor per axis (1 … 8): each pixel is set where most of its sub-pixels are covered.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub supersample: u32,
+    /// Which camera of a stereo pair (`right` needs `baseline_m` in the camera file).
+    #[arg(long, default_value = "left", value_name = "left|right")]
+    pub view: String,
+    /// Near clipping plane (m): geometry closer to the camera plane is cut away.
+    #[arg(long, default_value_t = 1e-3, value_name = "M")]
+    pub z_near_m: f64,
+    /// Matrix layout when the shape is ambiguous: joints-by-rows (7×N) or joints-by-columns (N×7).
+    #[arg(long, value_name = "LAYOUT")]
+    pub layout: Option<String>,
+    /// Accept joint values outside the joint limits.
+    #[arg(long)]
+    pub allow_out_of_limits: bool,
+}
+
+/// Runs `kinseg render`.
+pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
+    let layout: Option<Layout> = args.layout.as_deref().map(str::parse).transpose()?;
+    let view: StereoView = args.view.parse()?;
+    let camera = match &args.camera {
+        Some(p) => Camera::from_toml_file(p)?,
+        None => Camera::default(),
+    };
+    let rig = match &args.rig {
+        Some(p) => Rig::from_toml_file(p)?,
+        None => Rig::default(),
+    };
+    let model = match &args.tool {
+        Some(p) => ToolModel::from_toml_file(p)?,
+        None => ToolModel::large_needle_driver(),
+    };
+    let options = RasterOptions {
+        z_near_m: args.z_near_m,
+        supersample: args.supersample,
+        ..RasterOptions::default()
+    };
+    options.validate()?;
+    let psm = Psm::large_needle_driver();
+
+    // Recordings, checked before anything is rendered.
+    let mut arms: Vec<(&str, JointTrajectory)> = Vec::new();
+    for (name, path) in [("PSM1", &args.psm1), ("PSM2", &args.psm2)] {
+        if let Some(path) = path {
+            let t = read_trajectory(path, ArmKind::Psm, layout)?;
+            t.check_psm(&psm, args.allow_out_of_limits)?;
+            arms.push((name, t));
+        }
+    }
+    if arms.is_empty() {
+        bail!("nothing to render: give --psm1 and/or --psm2 with a joint recording");
+    }
+    let ecm = match &args.ecm {
+        Some(path) => {
+            let t = read_trajectory(path, ArmKind::Ecm, layout)?;
+            t.check_chain(rig.ecm_chain(), args.allow_out_of_limits)?;
+            Some(t)
+        }
+        None => None,
+    };
+    let num_steps = arms[0].1.num_steps();
+    for t in arms.iter().map(|(_, t)| t).chain(ecm.as_ref()) {
+        if t.num_steps() != num_steps {
+            bail!(
+                "the recordings have different lengths: {}",
+                arms.iter()
+                    .map(|(n, t)| format!("{n} {} ({} steps)", t.source, t.num_steps()))
+                    .chain(ecm.iter().map(|t| format!(
+                        "ECM {} ({} steps)",
+                        t.source,
+                        t.num_steps()
+                    )))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    if num_steps == 0 {
+        bail!("{}: no time steps to render", arms[0].1.source);
+    }
+    let builder = SceneBuilder::new(rig, psm, Arc::new(model)).with_view(&camera, view)?;
+    builder.check_arms(arms.iter().map(|(n, _)| *n))?;
+
+    // Output folders.
+    let mask_dir = args.out.clone();
+    let parts_dir = args.out.join("parts");
+    let depth_dir = args.out.join("depth");
+    for (dir, wanted) in [
+        (&mask_dir, true),
+        (&parts_dir, args.parts),
+        (&depth_dir, args.depth),
+    ] {
+        if wanted {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+        }
+    }
+    let digits = (num_steps - 1).to_string().len().max(3);
+    let outputs = Outputs {
+        labels: args.parts,
+        depth: args.depth,
+    };
+
+    let bar = if std::io::stderr().is_terminal() {
+        crate::cmd::progress::progress_bar(num_steps as u64, "render")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    render_steps_par(
+        &options,
+        &camera,
+        outputs,
+        num_steps,
+        |step, scene| {
+            let mut qs: [(&str, &[f64]); 2] = [("", &[]); 2];
+            for (slot, (name, t)) in qs.iter_mut().zip(&arms) {
+                *slot = (name, t.step(step).unwrap_or_default());
+            }
+            let ecm_q = ecm
+                .as_ref()
+                .and_then(|t| t.step(step))
+                .and_then(|q| <[f64; 4]>::try_from(q).ok());
+            builder.build_into(&qs[..arms.len()], ecm_q.as_ref(), scene)
+        },
+        |step, frame| {
+            let name = format!("{step:0digits$}.png");
+            write_frame(
+                frame,
+                &mask_dir.join(&name),
+                &parts_dir.join(&name),
+                &depth_dir.join(&name),
+            )?;
+            bar.inc(1);
+            Ok(())
+        },
+    )?;
+    bar.finish_and_clear();
+    println!(
+        "rendered {num_steps} time steps ({}×{}) to {}",
+        camera.width_px,
+        camera.height_px,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn write_frame(
+    frame: &RenderedFrame,
+    mask: &Path,
+    parts: &Path,
+    depth: &Path,
+) -> Result<(), RenderError> {
+    write_png_atomic(mask, |buf| frame.mask.write_to(buf, ImageFormat::Png))?;
+    if let Some(labels) = &frame.labels {
+        write_png_atomic(parts, |buf| labels.write_to(buf, ImageFormat::Png))?;
+    }
+    if let Some(d) = &frame.depth_m {
+        let units: ImageBuffer<Luma<u16>, Vec<u16>> =
+            ImageBuffer::from_fn(d.width(), d.height(), |x, y| {
+                // 0.1 mm units, rounded; 0 stays "no tool".
+                Luma([(f64::from(d.get_pixel(x, y).0[0]) * 1e4)
+                    .round()
+                    .clamp(0.0, 65535.0) as u16])
+            });
+        write_png_atomic(depth, |buf| units.write_to(buf, ImageFormat::Png))?;
+    }
+    Ok(())
+}
+
+/// Encodes in memory, writes `path.tmp`, renames it to `path`: a file that exists is complete.
+fn write_png_atomic(
+    path: &Path,
+    encode: impl FnOnce(&mut std::io::Cursor<Vec<u8>>) -> image::ImageResult<()>,
+) -> Result<(), RenderError> {
+    let io_err = |path: &Path, source: std::io::Error| RenderError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut buf = std::io::Cursor::new(Vec::new());
+    encode(&mut buf).map_err(|e| io_err(path, std::io::Error::other(e)))?;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    if let Err(e) = std::fs::write(&tmp, buf.get_ref()) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io_err(&tmp, e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io_err(path, e)
+    })
+}
