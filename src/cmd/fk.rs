@@ -138,6 +138,6 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
     let poses = (0..trajectory.num_steps())
         .map(|s| pose_of(trajectory.step(s).unwrap_or_default()))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    println!("{}", serde_json::Value::from(serde_json::to_value(poses)?));
+    println!("{}", serde_json::to_value(poses)?);
     Ok(())
 }

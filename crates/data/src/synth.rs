@@ -291,7 +291,7 @@ fn plan_video(cfg: &SynthConfig, index: usize, split: Split, psm: &Psm) -> Video
             e.base_rotation_deg.to_radians(),
         );
         if let Some(m) = true_rig.arms.get_mut(arm) {
-            m.pose = m.pose * d;
+            m.pose *= d;
         }
     }
     let bias: [[f64; 7]; 2] = [0, 1].map(|_| {
@@ -621,18 +621,18 @@ fn render_frame(ctx: &VideoCtx<'_>, f: usize, work: &mut Work) -> Result<FrameRe
             };
             let base_i = (i as u64) * 3;
             let px = frame.get_pixel_mut(x as u32, y as u32);
-            for c in 0..3 {
+            for (c, (out, v)) in px.0.iter_mut().zip(tissue_c).enumerate() {
                 let n = noise_amp * hash_noise(frame_seed, base_i + c as u64);
-                px.0[c] = (tissue_c[c] + n).round().clamp(0.0, 255.0) as u8;
+                *out = (v + n).round().clamp(0.0, 255.0) as u8;
             }
             let gp = green.get_pixel_mut(x as u32, y as u32);
-            for c in 0..3 {
+            for (c, (out, v)) in gp.0.iter_mut().zip(green_c).enumerate() {
                 let n = if label != 0 {
                     noise_amp * hash_noise(frame_seed ^ 0x5555, base_i + c as u64)
                 } else {
                     0.0
                 };
-                gp.0[c] = (green_c[c] + n).round().clamp(0.0, 255.0) as u8;
+                *out = (v + n).round().clamp(0.0, 255.0) as u8;
             }
         }
     }

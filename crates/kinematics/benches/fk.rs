@@ -1,7 +1,11 @@
 //! PSM forward kinematics speed (one core).
 //!
-//! `cargo bench -p kinseg-kinematics --bench fk`. Results of past runs (2-core AVX-512 dev machine, release):
-//! - see the issue notes; numbers are filled in from the run that accompanies each change.
+//! `cargo bench -p kinseg-kinematics --bench fk`. Results of past runs (2-core AVX-512 dev machine, quiet):
+//! - 2026-12-13, column-wise DH composition, glibc sincos (FMA): tip as 4×4 matrix 196 ns, tip as
+//!   `Isometry3` 207 ns (+ quaternion conversion), all six frames + both blades as `Isometry3` 298 ns.
+//!   Profile: 46 % in glibc's `__sincos_fma` (5 revolute joints), 38 % composition, 9 % quaternion.
+//! - before (generic 3×3 products): 227 / 219 / 345 ns. A hand-written fdlibm sincos was slower (349 ns) than
+//!   glibc's FMA dispatch on this baseline-x86-64 build and was dropped.
 
 #![allow(clippy::unwrap_used)]
 

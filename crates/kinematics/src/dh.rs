@@ -103,10 +103,7 @@ impl DhLink {
     #[inline]
     fn frame(&self, q: f64) -> Frame {
         let ((st, ct), d) = match self.joint.kind {
-            JointKind::Revolute => (
-                crate::trig::sin_cos(self.theta_rad + q + self.offset),
-                self.d_m,
-            ),
+            JointKind::Revolute => ((self.theta_rad + q + self.offset).sin_cos(), self.d_m),
             JointKind::Prismatic => (self.theta_sin_cos, self.d_m + q + self.offset),
         };
         let (sa, ca) = (self.sin_alpha, self.cos_alpha);
@@ -137,6 +134,33 @@ impl Frame {
             r: *iso.rotation.to_rotation_matrix().matrix(),
             t: iso.translation.vector,
         }
+    }
+
+    /// `self · RotX(α) · TransX(a) · RotZ(θ) · TransZ(d)` for `link` at joint value `q`, column by column:
+    /// 30 multiplications instead of a general 3×3 product's 36 plus building the link matrix.
+    #[inline(always)]
+    pub(crate) fn then_link(&mut self, link: &DhLink, q: f64) {
+        let ((st, ct), d) = match link.joint.kind {
+            JointKind::Revolute => ((link.theta_rad + q + link.offset).sin_cos(), link.d_m),
+            JointKind::Prismatic => (link.theta_sin_cos, link.d_m + q + link.offset),
+        };
+        let (sa, ca) = (link.sin_alpha, link.cos_alpha);
+        let c0 = self.r.column(0).into_owned();
+        let c1 = self.r.column(1).into_owned();
+        let c2 = self.r.column(2).into_owned();
+        // RotX(α): columns 1 and 2 turn.
+        let c1x = c1 * ca + c2 * sa;
+        let c2x = c2 * ca - c1 * sa;
+        // TransX(a) along the new x (= old x).
+        self.t += c0 * link.a_m;
+        // RotZ(θ): columns 0 and 1 turn.
+        let c0z = c0 * ct + c1x * st;
+        let c1z = c1x * ct - c0 * st;
+        // TransZ(d) along the new z.
+        self.t += c2x * d;
+        self.r.set_column(0, &c0z);
+        self.r.set_column(1, &c1z);
+        self.r.set_column(2, &c2x);
     }
 
     #[inline]
@@ -219,9 +243,13 @@ impl SerialChain {
 
     #[inline]
     pub(crate) fn tip_frame(&self, q: &[f64]) -> Frame {
-        let mut f = Frame::identity();
-        for (link, &qi) in self.links.iter().zip(q) {
-            f = f.mul(&link.frame(qi));
+        // The first link's frame directly (composing it onto the identity would waste a link's work).
+        let mut f = match (self.links.first(), q.first()) {
+            (Some(link), Some(&q0)) => link.frame(q0),
+            _ => Frame::identity(),
+        };
+        for (link, &qi) in self.links.iter().zip(q).skip(1) {
+            f.then_link(link, qi);
         }
         f.mul(&self.tool_tip)
     }
@@ -256,7 +284,7 @@ impl SerialChain {
         frames.clear();
         let mut f = Frame::identity();
         for (link, &qi) in self.links.iter().zip(q) {
-            f = f.mul(&link.frame(qi));
+            f.then_link(link, qi);
             frames.push(f.to_isometry());
         }
         Ok(f.mul(&self.tool_tip).to_isometry())

@@ -18,7 +18,6 @@ pub mod psm;
 pub mod readers;
 pub mod rig;
 pub mod source;
-mod trig;
 
 pub use dh::{DhLink, Joint, JointKind, SerialChain};
 pub use error::{KinematicsError, Result};

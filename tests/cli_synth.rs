@@ -1,0 +1,114 @@
+//! `kinseg synth` end to end, and the contract between synth and render: `kinseg render` on a synthetic video's
+//! own kinematics, rig and camera files reproduces its `simulation/` masks exactly.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+use std::process::Command;
+
+fn kinseg(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
+        .args(args)
+        .output()
+        .expect("run kinseg");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+#[test]
+fn render_reproduces_the_simulated_masks_of_every_video() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    // 7 frames: the PSM matrices are 7×7, so the layout must be named (as the manifest does).
+    let (code, err) = kinseg(&[
+        "synth",
+        "--out",
+        &s(&data),
+        "--videos",
+        "3",
+        "--frames",
+        "7",
+        "--size",
+        "160x128",
+        "--seed",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("median IoU"), "{err}");
+    for video in ["video01", "video02", "video03"] {
+        let v = data.join(video);
+        let out = dir.path().join(format!("render_{video}"));
+        let (code, err) = kinseg(&[
+            "render",
+            "--psm1",
+            &s(&v.join("kinematics/psm1.txt")),
+            "--psm2",
+            &s(&v.join("kinematics/psm2.txt")),
+            "--ecm",
+            &s(&v.join("kinematics/ecm.txt")),
+            "--rig",
+            &s(&v.join("rig.toml")),
+            "--camera",
+            &s(&v.join("camera.toml")),
+            "--layout",
+            "joints-by-rows",
+            "--out",
+            &s(&out),
+        ]);
+        assert_eq!(code, 0, "{video}: {err}");
+        for f in 0..7 {
+            let name = format!("{f:03}.png");
+            let rendered = image::open(out.join(&name)).unwrap().into_luma8();
+            let stored = image::open(v.join("simulation").join(&name))
+                .unwrap()
+                .into_luma8();
+            assert_eq!(rendered.dimensions(), (160, 128));
+            assert!(
+                rendered == stored,
+                "{video}/{name}: render differs from simulation/"
+            );
+        }
+        assert!(std::fs::read_to_string(v.join("manifest.toml")).is_err());
+    }
+    assert!(data.join("manifest.toml").is_file());
+}
+
+#[test]
+fn bad_options_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = s(&dir.path().join("d"));
+    let cases: &[(&[&str], &str)] = &[
+        (&["--videos", "2"], "2 videos: need at least 3"),
+        (
+            &["--size", "720by576"],
+            "--size \"720by576\": expected WIDTHxHEIGHT",
+        ),
+        (&["--frames", "0"], "--frames 0"),
+        (&["--base-error-mm=-1"], "--base-error-mm -1"),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec!["synth", "--out", &out];
+        args.extend_from_slice(extra);
+        let (code, err) = kinseg(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+    }
+    std::fs::write(dir.path().join("file"), b"x").unwrap();
+    let (code, err) = kinseg(&[
+        "synth",
+        "--out",
+        &s(&dir.path().join("file/d")),
+        "--videos",
+        "3",
+        "--frames",
+        "1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("file/d: cannot write"), "{err}");
+}
