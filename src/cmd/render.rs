@@ -137,7 +137,12 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         bail!("{}: no time steps to render", arms[0].1.source);
     }
     let builder = SceneBuilder::new(rig, psm, Arc::new(model)).with_view(&camera, view)?;
-    builder.check_arms(arms.iter().map(|(n, _)| *n))?;
+    builder
+        .check_arms(arms.iter().map(|(n, _)| *n))
+        .with_context(|| match &args.rig {
+            Some(p) => format!("{}: the rig does not place every recorded arm", p.display()),
+            None => "the default rig does not place every recorded arm".to_string(),
+        })?;
 
     // Output folders.
     let mask_dir = args.out.clone();

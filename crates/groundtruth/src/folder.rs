@@ -112,30 +112,19 @@ pub fn write_png_atomic(
     height: u32,
     color: image::ExtendedColorType,
 ) -> Result<(), GroundTruthError> {
-    let werr = |source| GroundTruthError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".kinseg-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(werr)?;
-    {
-        let encoder = image::codecs::png::PngEncoder::new_with_quality(
-            std::io::BufWriter::new(tmp.as_file_mut()),
-            image::codecs::png::CompressionType::Fast,
-            image::codecs::png::FilterType::Adaptive,
-        );
-        image::ImageEncoder::write_image(encoder, raw, width, height, color)
-            .map_err(|e| werr(std::io::Error::other(e)))?;
-    }
-    tmp.persist(path).map_err(|e| werr(e.error))?;
-    Ok(())
+    let mut bytes = Vec::with_capacity(raw.len() / 4 + 1024);
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    image::ImageEncoder::write_image(encoder, raw, width, height, color).map_err(|e| {
+        GroundTruthError::Write {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(e),
+        }
+    })?;
+    write_bytes_atomic(path, &bytes)
 }
 
 /// Builds the mask of every PNG frame in `frames_dir` against `background`, writing 0/255 PNGs of the same

@@ -228,12 +228,12 @@ impl SerialChain {
         self.tool_tip = Frame::from_isometry(offset);
     }
 
-    fn check_len(&self, q: &[f64]) -> Result<()> {
+    fn check_len(&self, q: &[f64], location: impl FnOnce() -> String) -> Result<()> {
         if q.len() == self.links.len() {
             Ok(())
         } else {
             Err(KinematicsError::JointCount {
-                location: "forward kinematics".into(),
+                location: location(),
                 arm: self.name.clone(),
                 expected: self.links.len().to_string(),
                 got: q.len(),
@@ -259,13 +259,13 @@ impl SerialChain {
     /// Fails when `q` does not hold exactly one value per joint. Limits are not checked here: see
     /// [`SerialChain::check_joints`].
     pub fn forward(&self, q: &[f64]) -> Result<Isometry3<f64>> {
-        self.check_len(q)?;
+        self.check_len(q, || "forward kinematics".into())?;
         Ok(self.tip_frame(q).to_isometry())
     }
 
     /// The tip pose as a homogeneous 4×4 matrix (row-major `[[r00, r01, r02, x], …, [0, 0, 0, 1]]`).
     pub fn forward_matrix(&self, q: &[f64]) -> Result<Matrix4<f64>> {
-        self.check_len(q)?;
+        self.check_len(q, || "forward kinematics".into())?;
         let f = self.tip_frame(q);
         let mut m = Matrix4::identity();
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&f.r);
@@ -280,7 +280,7 @@ impl SerialChain {
         q: &[f64],
         frames: &mut Vec<Isometry3<f64>>,
     ) -> Result<Isometry3<f64>> {
-        self.check_len(q)?;
+        self.check_len(q, || "forward kinematics".into())?;
         frames.clear();
         let mut f = Frame::identity();
         for (link, &qi) in self.links.iter().zip(q) {
@@ -299,14 +299,7 @@ impl SerialChain {
         allow_out_of_limits: bool,
         location: &dyn Fn(Option<usize>) -> String,
     ) -> Result<()> {
-        if q.len() != self.dof() {
-            return Err(KinematicsError::JointCount {
-                location: location(None),
-                arm: self.name.clone(),
-                expected: self.dof().to_string(),
-                got: q.len(),
-            });
-        }
+        self.check_len(q, || location(None))?;
         check_values(self.joints(), q, allow_out_of_limits, location)
     }
 }
