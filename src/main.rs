@@ -33,6 +33,14 @@ enum Command {
     Smoke(cmd::smoke::SmokeArgs),
     /// A synthetic dVRK dataset: frames, green-screen ground truth, recorded kinematics, simulated masks.
     Synth(cmd::synth::SynthArgs),
+    /// Train TernausNet-11, RASNet or the dual network; keeps the best checkpoint (safetensors + JSON sidecar).
+    Train(cmd::train::TrainArgs),
+    /// Probability PNGs of a checkpoint on a dataset split, at the ground truth's resolution.
+    Predict(cmd::predict::PredictArgs),
+    /// Median forward and training-step times of a network, as one JSON line.
+    Bench(cmd::bench::BenchArgs),
+    /// Stage outputs of a torchvision encoder (VGG-11, ResNet-50) on a given input, to check a conversion.
+    Encoder(cmd::encoder::EncoderArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -44,6 +52,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Agreement(args) => cmd::groundtruth::run_agreement(&args),
         Command::Smoke(args) => cmd::smoke::run(&args),
         Command::Synth(args) => cmd::synth::run(&args),
+        Command::Train(args) => cmd::train::run(&args),
+        Command::Predict(args) => cmd::predict::run(&args),
+        Command::Bench(args) => cmd::bench::run(&args),
+        Command::Encoder(args) => cmd::encoder::run(&args),
     }
 }
 

@@ -1,9 +1,13 @@
 //! One module per subcommand.
 
+pub mod bench;
+pub mod encoder;
 pub mod eval;
 pub mod fk;
 pub mod groundtruth;
+pub mod predict;
 pub mod progress;
 pub mod render;
 pub mod smoke;
 pub mod synth;
+pub mod train;

@@ -1,3 +1,30 @@
-//! kinseg-model: the `Segmenter` trait, TernausNet-11, RASNet and the dual-branch network in candle, losses,
-//! training, checkpoints and torchvision weight import (SPEC §5, §7). Built under its own issue; this crate is the
-//! place for it. It is the only crate that will depend on candle.
+//! kinseg-model: the [`Segmenter`] trait, TernausNet-11, RASNet and the dual-branch network in candle, the
+//! loss, training, checkpoints and torchvision weight import (SPEC §5, §7). The only crate that depends on
+//! candle.
+//!
+//! With the `cuda` feature (off by default; needs the CUDA toolkit at build time) candle is built with CUDA
+//! and [`Network::new_on`] accepts a CUDA device.
+
+pub mod bench;
+pub mod checkpoint;
+pub mod dual;
+pub mod error;
+pub mod import;
+pub mod layers;
+pub mod loss;
+pub mod net;
+pub mod rasnet;
+pub mod resnet;
+pub mod segmenter;
+pub mod ternausnet;
+pub mod train;
+
+pub use dual::{DualConfig, DUAL};
+pub use error::{ModelError, Result};
+pub use layers::{check_size, Width};
+pub use net::{frames_to_tensor, masks_to_tensor, ModelKind, Network};
+pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
+pub use checkpoint::{load_checkpoint, read_meta, save_checkpoint, CheckpointMeta};
+pub use loss::LossKind;
+pub use import::{load_encoder_weights, run_encoder_files, EncoderArch, LoadedEncoder};
+pub use train::{load_split, train, train_with, validate, EncoderInit, Sample, TrainConfig, TrainEvent, TrainSummary};
