@@ -211,3 +211,67 @@ fn every_bad_input_exits_2_with_one_located_message() {
     ]);
     assert_eq!(code, 0, "{err}");
 }
+
+#[test]
+fn instruments_swap_through_the_dvrk_json_files() {
+    let fixtures = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/crates/kinematics/tests/fixtures/dvrk_json"
+    );
+    let arm = format!("{fixtures}/psm.json");
+    let q = "0,0,0.1,0,0,0";
+    let tip_z = |extra: &[&str]| {
+        let mut args = vec!["fk", "--arm", "psm", "--q", q];
+        args.extend_from_slice(extra);
+        let (code, out, err) = kinseg(&args);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        v["tip_in_base"][2][3].as_f64().unwrap()
+    };
+    let built_in = tip_z(&[]);
+    let lnd = tip_z(&[
+        "--dvrk-arm",
+        &arm,
+        "--dvrk-tool",
+        &format!("{fixtures}/LARGE_NEEDLE_DRIVER_400006.json"),
+    ]);
+    let long = tip_z(&[
+        "--dvrk-arm",
+        &arm,
+        "--dvrk-tool",
+        &format!("{fixtures}/LONG_WRIST_TOOL.json"),
+    ]);
+    assert!((built_in - lnd).abs() < 1e-12);
+    // The long-wrist instrument's A is 0.0150 m instead of 0.0091 m.
+    assert!(
+        ((built_in - long).abs() - 0.0059).abs() < 1e-6,
+        "{built_in} vs {long}"
+    );
+    let (code, _, err) = kinseg(&["fk", "--arm", "psm", "--q", q, "--dvrk-arm", &arm]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = kinseg(&[
+        "fk",
+        "--arm",
+        "psm",
+        "--q",
+        q,
+        "--dvrk-arm",
+        &arm,
+        "--dvrk-tool",
+        &arm,
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("missing \"tooltip-offset\""), "{err}");
+    let (code, out, _) = kinseg(&[
+        "fk",
+        "--arm",
+        "ecm",
+        "--q",
+        "0.2,-0.3,0.12,0.4",
+        "--dvrk-ecm",
+        &format!("{fixtures}/ecm.json"),
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!((v["tip_in_base"][0][3].as_f64().unwrap() - 0.022909).abs() < 1e-5);
+}

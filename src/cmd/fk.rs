@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use kinseg_kinematics::dh::isometry_to_rows;
+use kinseg_kinematics::dvrk_json::ecm_from_dvrk_json;
 use kinseg_kinematics::readers::matrix::Layout;
 use kinseg_kinematics::readers::read_trajectory;
 use kinseg_kinematics::{ecm, ArmKind, Psm, Scope};
@@ -69,6 +70,16 @@ pub struct FkArgs {
     /// Accept joint values outside the joint limits.
     #[arg(long)]
     allow_out_of_limits: bool,
+    /// The dVRK's arm kinematics file (sawIntuitiveResearchKit `share/kinematic/psm.json`) for another PSM model;
+    /// needs --dvrk-tool.
+    #[arg(long, requires = "dvrk_tool")]
+    dvrk_arm: Option<PathBuf>,
+    /// The dVRK's instrument file (`share/tool/*.json`) for another instrument; needs --dvrk-arm.
+    #[arg(long, requires = "dvrk_arm")]
+    dvrk_tool: Option<PathBuf>,
+    /// The dVRK's ECM kinematics file (`share/kinematic/ecm.json`).
+    #[arg(long)]
+    dvrk_ecm: Option<PathBuf>,
 }
 
 fn parse_q(text: &str) -> anyhow::Result<Vec<f64>> {
@@ -92,8 +103,14 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
     if args.arm == ArmArg::Psm && args.scope != ScopeArg::Straight {
         bail!("--scope applies to the ECM only; the PSM's tip is its tool tip");
     }
-    let psm = Psm::large_needle_driver();
-    let ecm_chain = ecm(scope);
+    let psm = match (&args.dvrk_arm, &args.dvrk_tool) {
+        (Some(arm), Some(tool)) => Psm::from_dvrk_json(arm, tool)?,
+        _ => Psm::large_needle_driver(),
+    };
+    let ecm_chain = match &args.dvrk_ecm {
+        Some(file) => ecm_from_dvrk_json(file, scope)?,
+        None => ecm(scope),
+    };
     let arm_name = match args.arm {
         ArmArg::Psm => "psm",
         ArmArg::Ecm => "ecm",
