@@ -6,6 +6,7 @@ mod common;
 mod dvrk_json;
 mod fk;
 mod matrix;
+mod no_panic;
 mod readers_bag;
 mod readers_csv;
 mod rig;
