@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 mod manifest;
+mod no_panic;
 mod preprocess;
 mod smoke;
 mod synth;
