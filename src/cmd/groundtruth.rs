@@ -6,11 +6,13 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use kinseg_groundtruth::{
-    agreement_of_folders, masks_for_folder, png_files, GreenScreenParams, DEFAULT_THRESHOLD,
+    agreement_of_folders, masks_for_folder, png_files, FolderJob, GreenScreenParams,
+    DEFAULT_THRESHOLD,
 };
 use kinseg_metrics::Summary;
 
 use super::progress::progress_bar;
+use super::shard::ShardArgs;
 
 /// Arguments of `kinseg groundtruth`.
 #[derive(Debug, Args)]
@@ -39,6 +41,8 @@ pub struct GroundTruthArgs {
     /// Keep masks that already exist in the output folder.
     #[arg(long)]
     skip_existing: bool,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Runs `kinseg groundtruth`.
@@ -49,14 +53,20 @@ pub fn run(args: &GroundTruthArgs) -> anyhow::Result<()> {
         close_radius_px: args.close_radius_px,
         min_area_px: args.min_area_px,
     };
-    let total = png_files(&args.frames)?.len();
+    let shard = args.shard.resolve()?;
+    let job = FolderJob {
+        skip_existing: args.skip_existing,
+        shard_index: shard.index,
+        num_shards: shard.count,
+    };
+    let total = shard.items(png_files(&args.frames)?.len()).count();
     let bar = progress_bar(total as u64, "ground truth");
     let summary = masks_for_folder(
         &args.background,
         &args.frames,
         &args.out,
         params,
-        args.skip_existing,
+        job,
         &|| bar.inc(1),
     )?;
     bar.finish_and_clear();

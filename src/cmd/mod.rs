@@ -8,6 +8,7 @@ pub mod groundtruth;
 pub mod predict;
 pub mod progress;
 pub mod render;
+pub mod shard;
 pub mod smoke;
 pub mod synth;
 pub mod train;

@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
+
+use super::shard::ShardArgs;
 use clap::Args;
 use image::{ImageBuffer, ImageFormat, Luma};
 use kinseg_kinematics::readers::matrix::Layout;
@@ -70,6 +72,11 @@ pub struct RenderArgs {
     /// Accept joint values outside the joint limits.
     #[arg(long)]
     pub allow_out_of_limits: bool,
+    /// Keep masks that already exist in the output folder.
+    #[arg(long)]
+    skip_existing: bool,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Runs `kinseg render`.
@@ -164,8 +171,16 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         depth: args.depth,
     };
 
+    // This shard's steps, less those already rendered when asked to skip them.
+    let shard = args.shard.resolve()?;
+    let steps: Vec<usize> = shard
+        .items(num_steps)
+        .filter(|&step| {
+            !(args.skip_existing && mask_dir.join(format!("{step:0digits$}.png")).is_file())
+        })
+        .collect();
     let bar = if std::io::stderr().is_terminal() {
-        crate::cmd::progress::progress_bar(num_steps as u64, "render")
+        crate::cmd::progress::progress_bar(steps.len() as u64, "render")
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -173,8 +188,9 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         &options,
         &camera,
         outputs,
-        num_steps,
-        |step, scene| {
+        steps.len(),
+        |k, scene| {
+            let step = steps[k];
             let mut qs: [(&str, &[f64]); 2] = [("", &[]); 2];
             for (slot, (name, t)) in qs.iter_mut().zip(&arms) {
                 *slot = (name, t.step(step).unwrap_or_default());
@@ -185,8 +201,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
                 .and_then(|q| <[f64; 4]>::try_from(q).ok());
             builder.build_into(&qs[..arms.len()], ecm_q.as_ref(), scene)
         },
-        |step, frame| {
-            let name = format!("{step:0digits$}.png");
+        |k, frame| {
+            let name = format!("{:0digits$}.png", steps[k]);
             write_frame(
                 frame,
                 &mask_dir.join(&name),
@@ -199,7 +215,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     )?;
     bar.finish_and_clear();
     println!(
-        "rendered {num_steps} time steps ({}×{}) to {}",
+        "rendered {} of {num_steps} time steps ({}×{}) to {}",
+        steps.len(),
         camera.width_px,
         camera.height_px,
         args.out.display()

@@ -11,6 +11,7 @@ use kinseg_groundtruth::{png_files, read_rgb, write_rgb_atomic};
 use rayon::prelude::*;
 
 use super::progress::progress_bar;
+use super::shard::ShardArgs;
 
 /// Arguments of `kinseg smoke`.
 #[derive(Debug, Args)]
@@ -30,6 +31,8 @@ pub struct SmokeArgs {
     /// Keep outputs that already exist.
     #[arg(long)]
     skip_existing: bool,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Runs `kinseg smoke`.
@@ -37,10 +40,17 @@ pub fn run(args: &SmokeArgs) -> anyhow::Result<()> {
     if !(0.0..=1.0).contains(&args.alpha) {
         bail!("--alpha {}: expected a value in [0, 1]", args.alpha);
     }
-    let frames = png_files(&args.input)?;
-    if frames.is_empty() {
+    let all = png_files(&args.input)?;
+    if all.is_empty() {
         bail!("{}: no PNG frames found", args.input.display());
     }
+    let shard = args.shard.resolve()?;
+    let frames: Vec<_> = all
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| shard.owns(*k))
+        .map(|(_, p)| p)
+        .collect();
     if args.input.canonicalize().ok() == args.out.canonicalize().ok() {
         bail!(
             "--out {} is the input folder: smoke would overwrite the clean frames",

@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg_data::{generate, split_counts, KinematicError, SynthConfig};
+use kinseg_data::{generate, split_counts, KinematicError, SynthConfig, SynthJob};
 
 use super::progress::progress_bar;
+use super::shard::ShardArgs;
 
 /// Arguments of `kinseg synth`.
 #[derive(Debug, Args)]
@@ -33,6 +34,11 @@ pub struct SynthArgs {
     /// Base (hand-eye) rotation error of the recorded kinematics, degrees per axis (standard deviation).
     #[arg(long, default_value_t = KinematicError::default().base_rotation_deg)]
     base_error_deg: f64,
+    /// Do not rewrite frames whose images exist (resume an interrupted run).
+    #[arg(long)]
+    skip_existing: bool,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Parses `WIDTHxHEIGHT`.
@@ -72,13 +78,23 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         },
         ..SynthConfig::default()
     };
+    let shard = args.shard.resolve()?;
+    let job = SynthJob {
+        shard_index: shard.index,
+        num_shards: shard.count,
+        skip_existing: args.skip_existing,
+    };
     let start = Instant::now();
-    let bar = progress_bar((args.videos * args.frames) as u64, "synth");
-    let summaries = generate(&args.out, &cfg, &|| bar.inc(1))
+    let bar = progress_bar(
+        (shard.items(args.videos).count() * args.frames) as u64,
+        "synth",
+    );
+    let summaries = generate(&args.out, &cfg, job, &|| bar.inc(1))
         .with_context(|| format!("synth into {}", args.out.display()))?;
     bar.finish_and_clear();
     eprintln!(
-        "wrote {} videos × {} frames ({}×{}) to {} in {:.1} s",
+        "wrote {} of {} videos × {} frames ({}×{}) to {} in {:.1} s",
+        summaries.len(),
         args.videos,
         args.frames,
         width,

@@ -112,6 +112,28 @@ impl Default for SynthConfig {
     }
 }
 
+/// Which part of a dataset one run generates (cluster jobs and resumed runs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SynthJob {
+    /// This run's shard (0-based); videos `v` with `v mod num_shards == shard_index` are its.
+    pub shard_index: usize,
+    /// Number of shards (≥ 1).
+    pub num_shards: usize,
+    /// Do not rewrite frames whose three images exist (they are still computed, so `meta.csv` and the
+    /// summary stay exact; the output is byte-identical to an uninterrupted run).
+    pub skip_existing: bool,
+}
+
+impl Default for SynthJob {
+    fn default() -> Self {
+        Self {
+            shard_index: 0,
+            num_shards: 1,
+            skip_existing: false,
+        }
+    }
+}
+
 /// Train / validation / test counts for `n` videos: 8/2/4 for 14, proportional otherwise, with at least one
 /// validation and one test video (and at least one training video).
 pub fn split_counts(n: usize) -> Result<(usize, usize, usize), DataError> {
@@ -481,7 +503,12 @@ struct VideoCtx<'a> {
     out_dirs: (PathBuf, PathBuf, PathBuf),
 }
 
-fn render_frame(ctx: &VideoCtx<'_>, f: usize, work: &mut Work) -> Result<FrameResult, DataError> {
+fn render_frame(
+    ctx: &VideoCtx<'_>,
+    f: usize,
+    work: &mut Work,
+    skip_existing: bool,
+) -> Result<FrameResult, DataError> {
     let VideoCtx {
         plan,
         cfg,
@@ -655,15 +682,44 @@ fn render_frame(ctx: &VideoCtx<'_>, f: usize, work: &mut Work) -> Result<FrameRe
         union += usize::from(*a != 0 || *b != 0);
     }
     let name = format!("{f:03}.png");
-    write_rgb_atomic(&out_dirs.0.join(&name), &frame)?;
-    write_gray_atomic(&out_dirs.1.join(&name), &gt)?;
-    write_gray_atomic(&out_dirs.2.join(&name), &sim)?;
+    let paths = [
+        out_dirs.0.join(&name),
+        out_dirs.1.join(&name),
+        out_dirs.2.join(&name),
+    ];
+    if !(skip_existing && paths.iter().all(|p| p.is_file())) {
+        write_rgb_atomic(&paths[0], &frame)?;
+        write_gray_atomic(&paths[1], &gt)?;
+        write_gray_atomic(&paths[2], &sim)?;
+    }
     Ok(FrameResult {
         sim_iou: (union > 0).then(|| inter as f64 / union as f64),
         overlap,
         cut,
         tool_px: gt.iter().filter(|&&v| v != 0).count(),
     })
+}
+
+fn video_entry(name: &str, split: Split) -> VideoEntry {
+    let rel = |p: &str| PathBuf::from(name).join(p);
+    VideoEntry {
+        name: name.to_string(),
+        split,
+        frames: rel("frames"),
+        ground_truth: rel("ground_truth"),
+        simulation: Some(rel("simulation")),
+        ground_truth_name: None,
+        simulation_name: None,
+        kinematics: Some(KinematicsFiles {
+            psm1: Some(rel("kinematics/psm1.txt")),
+            psm2: Some(rel("kinematics/psm2.txt")),
+            psm3: None,
+            ecm: Some(rel("kinematics/ecm.txt")),
+            layout: Some("joints-by-rows".into()),
+        }),
+        rig: Some(rel("rig.toml")),
+        camera: Some(rel("camera.toml")),
+    }
 }
 
 /// A joint matrix in the paper's layout (rows = joints, columns = time steps), values in Rust's shortest
@@ -689,12 +745,21 @@ fn mkdir(path: &Path) -> Result<(), DataError> {
     })
 }
 
-/// Generates the dataset under `out`; `progress` is called once per finished frame.
+/// Generates the dataset under `out` (this `job`'s videos); `progress` is called once per finished frame.
+/// `manifest.toml` is written last, and only once every video of the dataset is complete (its `meta.csv`
+/// exists), so a dataset that opens is whole.
 pub fn generate(
     out: &Path,
     cfg: &SynthConfig,
+    job: SynthJob,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<VideoSummary>, DataError> {
+    if job.num_shards == 0 || job.shard_index >= job.num_shards {
+        return Err(DataError::Invalid(format!(
+            "shard {} of {}: expected 0 ≤ shard index < number of shards",
+            job.shard_index, job.num_shards
+        )));
+    }
     let (n_train, n_val, _) = split_counts(cfg.videos)?;
     if cfg.frames == 0 {
         return Err(DataError::Invalid(
@@ -721,6 +786,11 @@ pub fn generate(
         } else {
             Split::Test
         };
+        let name = format!("video{:02}", v + 1);
+        entries.push(video_entry(&name, split));
+        if v % job.num_shards != job.shard_index {
+            continue;
+        }
         let plan = plan_video(cfg, v, split, &psm);
         let dir = out.join(&plan.name);
         let dirs = (
@@ -812,7 +882,7 @@ pub fn generate(
                     green_screen: green_screen.clone(),
                 },
                 |work, f| {
-                    let r = render_frame(&ctx, f, work);
+                    let r = render_frame(&ctx, f, work, job.skip_existing);
                     progress();
                     r
                 },
@@ -849,25 +919,12 @@ pub fn generate(
             cut_frames: frames.iter().filter(|r| r.cut).count(),
             empty_frames: frames.iter().filter(|r| r.tool_px == 0).count(),
         });
-        let rel = |p: &str| PathBuf::from(&plan.name).join(p);
-        entries.push(VideoEntry {
-            name: plan.name.clone(),
-            split,
-            frames: rel("frames"),
-            ground_truth: rel("ground_truth"),
-            simulation: Some(rel("simulation")),
-            ground_truth_name: None,
-            simulation_name: None,
-            kinematics: Some(KinematicsFiles {
-                psm1: Some(rel("kinematics/psm1.txt")),
-                psm2: Some(rel("kinematics/psm2.txt")),
-                psm3: None,
-                ecm: Some(rel("kinematics/ecm.txt")),
-                layout: Some("joints-by-rows".into()),
-            }),
-            rig: Some(rel("rig.toml")),
-            camera: Some(rel("camera.toml")),
-        });
+    }
+    let complete = entries
+        .iter()
+        .all(|e| out.join(&e.name).join("meta.csv").is_file());
+    if !complete {
+        return Ok(summaries);
     }
     let manifest = Manifest {
         name: format!("kinseg synthetic dVRK (seed {})", cfg.seed),

@@ -127,25 +127,61 @@ pub fn write_png_atomic(
     write_bytes_atomic(path, &bytes)
 }
 
-/// Builds the mask of every PNG frame in `frames_dir` against `background`, writing 0/255 PNGs of the same
-/// names into `out_dir` (created). Frames run in parallel; every failing frame is reported, with its path.
-/// `progress` is called once per finished frame.
+/// Which frames of a folder a run does: all of them by default; with `skip_existing`, not those whose output
+/// exists; with `num_shards` > 1, only the sorted frames `k` with `k mod num_shards == shard_index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FolderJob {
+    /// Keep outputs that already exist.
+    pub skip_existing: bool,
+    /// This run's shard (0-based).
+    pub shard_index: usize,
+    /// Number of shards (≥ 1).
+    pub num_shards: usize,
+}
+
+impl Default for FolderJob {
+    fn default() -> Self {
+        Self {
+            skip_existing: false,
+            shard_index: 0,
+            num_shards: 1,
+        }
+    }
+}
+
+impl FolderJob {
+    /// Whether item `k` of the sorted list belongs to this run's shard.
+    pub fn owns(&self, k: usize) -> bool {
+        k % self.num_shards.max(1) == self.shard_index
+    }
+}
+
+/// Builds the mask of every PNG frame in `frames_dir` (of this `job`'s shard) against `background`, writing
+/// 0/255 PNGs of the same names into `out_dir` (created). Frames run in parallel; every failing frame is
+/// reported, with its path. `progress` is called once per finished frame.
 pub fn masks_for_folder(
     background_path: &Path,
     frames_dir: &Path,
     out_dir: &Path,
     params: GreenScreenParams,
-    skip_existing: bool,
+    job: FolderJob,
     progress: &(dyn Fn() + Sync),
 ) -> Result<FolderSummary, GroundTruthError> {
+    let skip_existing = job.skip_existing;
     params.validate()?;
     let background = read_rgb(background_path)?;
-    let frames = png_files(frames_dir)?;
-    if frames.is_empty() {
+    let all = png_files(frames_dir)?;
+    if all.is_empty() {
         return Err(GroundTruthError::Empty {
             path: frames_dir.to_path_buf(),
         });
     }
+    let frames: Vec<PathBuf> = all
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| job.owns(*k))
+        .map(|(_, p)| p)
+        .collect();
     std::fs::create_dir_all(out_dir).map_err(|source| GroundTruthError::Write {
         path: out_dir.to_path_buf(),
         source,

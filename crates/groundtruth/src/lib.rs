@@ -16,7 +16,8 @@ pub mod morphology;
 pub use error::GroundTruthError;
 pub use folder::{
     agreement_of_folders, masks_for_folder, png_files, read_gray, read_rgb, write_bytes_atomic,
-    write_gray_atomic, write_png_atomic, write_rgb_atomic, AgreementFrame, FolderSummary,
+    write_gray_atomic, write_png_atomic, write_rgb_atomic, AgreementFrame, FolderJob,
+    FolderSummary,
 };
 
 use image::{GrayImage, RgbImage};

@@ -6,8 +6,8 @@
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use kinseg_groundtruth::morphology::{self, Scratch};
 use kinseg_groundtruth::{
-    agreement_of_folders, l1_threshold, mask_iou, masks_for_folder, GreenScreen, GreenScreenParams,
-    GroundTruthError,
+    agreement_of_folders, l1_threshold, mask_iou, masks_for_folder, FolderJob, GreenScreen,
+    GreenScreenParams, GroundTruthError,
 };
 
 /// A small deterministic generator (SplitMix64) for test noise.
@@ -210,7 +210,7 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
         &frames,
         &out,
         GreenScreenParams::default(),
-        false,
+        FolderJob::default(),
         &|| {},
     )
     .unwrap();
@@ -226,11 +226,40 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
         &frames,
         &out,
         GreenScreenParams::default(),
-        true,
+        FolderJob {
+            skip_existing: true,
+            ..FolderJob::default()
+        },
         &|| {},
     )
     .unwrap();
     assert_eq!((s.written, s.skipped), (0, 2));
+    // Two shards write disjoint halves that together are the whole.
+    for k in 0..4 {
+        frame.save(frames.join(format!("s{k}.png"))).unwrap();
+    }
+    let sharded = dir.path().join("sharded");
+    for shard_index in 0..2 {
+        let job = FolderJob {
+            shard_index,
+            num_shards: 2,
+            ..FolderJob::default()
+        };
+        let s = masks_for_folder(
+            &bg_path,
+            &frames,
+            &sharded,
+            GreenScreenParams::default(),
+            job,
+            &|| {},
+        )
+        .unwrap();
+        assert_eq!(s.written, 3, "shard {shard_index}");
+    }
+    assert_eq!(std::fs::read_dir(&sharded).unwrap().count(), 6);
+    for k in 0..4 {
+        std::fs::remove_file(frames.join(format!("s{k}.png"))).unwrap();
+    }
     // A corrupt PNG and a frame of another size: both reported, with their paths.
     std::fs::write(frames.join("002.png"), b"\x89PNG\r\n\x1a\nnot really").unwrap();
     RgbImage::new(32, 32).save(frames.join("003.png")).unwrap();
@@ -239,7 +268,7 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
         &frames,
         &out,
         GreenScreenParams::default(),
-        false,
+        FolderJob::default(),
         &|| {},
     )
     .unwrap_err();
@@ -259,7 +288,7 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
         &empty,
         &out,
         GreenScreenParams::default(),
-        false,
+        FolderJob::default(),
         &|| {},
     )
     .unwrap_err();
@@ -269,7 +298,7 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
         &frames,
         &out,
         GreenScreenParams::default(),
-        false,
+        FolderJob::default(),
         &|| {},
     );
     assert!(e.unwrap_err().to_string().contains("nobg.png: cannot read"));

@@ -1,7 +1,7 @@
 //! The synthetic dataset: splits, determinism, a valid manifest, and simulated masks that are informative but
 //! misaligned.
 
-use kinseg_data::{generate, split_counts, Dataset, Split, SynthConfig};
+use kinseg_data::{generate, split_counts, Dataset, Split, SynthConfig, SynthJob};
 
 fn small(seed: u64) -> SynthConfig {
     SynthConfig {
@@ -31,8 +31,8 @@ fn same_seed_same_bytes_and_the_dataset_opens() {
         frames: 4,
         ..small(9)
     };
-    generate(a.path(), &cfg, &|| {}).unwrap();
-    generate(b.path(), &cfg, &|| {}).unwrap();
+    generate(a.path(), &cfg, SynthJob::default(), &|| {}).unwrap();
+    generate(b.path(), &cfg, SynthJob::default(), &|| {}).unwrap();
     let mut files = Vec::new();
     let mut stack = vec![a.path().to_path_buf()];
     while let Some(d) = stack.pop() {
@@ -75,6 +75,7 @@ fn same_seed_same_bytes_and_the_dataset_opens() {
             frames: 4,
             ..small(10)
         },
+        SynthJob::default(),
         &|| {},
     )
     .unwrap();
@@ -88,7 +89,7 @@ fn same_seed_same_bytes_and_the_dataset_opens() {
 #[test]
 fn simulated_masks_are_informative_but_misaligned() {
     let dir = tempfile::tempdir().unwrap();
-    let summaries = generate(dir.path(), &small(0), &|| {}).unwrap();
+    let summaries = generate(dir.path(), &small(0), SynthJob::default(), &|| {}).unwrap();
     assert_eq!(summaries.len(), 3);
     for s in &summaries {
         assert!(
@@ -119,6 +120,7 @@ fn bad_configurations_are_refused() {
             videos: 2,
             ..small(0)
         },
+        SynthJob::default(),
         &|| {}
     )
     .is_err());
@@ -128,6 +130,7 @@ fn bad_configurations_are_refused() {
             frames: 0,
             ..small(0)
         },
+        SynthJob::default(),
         &|| {}
     )
     .is_err());
@@ -137,12 +140,93 @@ fn bad_configurations_are_refused() {
             width: 8,
             ..small(0)
         },
+        SynthJob::default(),
         &|| {}
     )
     .is_err());
     std::fs::write(dir.path().join("file"), b"x").unwrap();
-    let e = generate(&dir.path().join("file/sub"), &small(0), &|| {})
-        .unwrap_err()
-        .to_string();
+    let e = generate(
+        &dir.path().join("file/sub"),
+        &small(0),
+        SynthJob::default(),
+        &|| {},
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("file/sub: cannot write"), "{e}");
+}
+
+#[test]
+fn shards_and_resumes_give_the_uninterrupted_dataset() {
+    let cfg = SynthConfig {
+        frames: 3,
+        ..small(4)
+    };
+    let (whole, sharded) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    generate(whole.path(), &cfg, SynthJob::default(), &|| {}).unwrap();
+    // Shard 1 of 2 first: no manifest yet (video01 and video03 are missing).
+    generate(
+        sharded.path(),
+        &cfg,
+        SynthJob {
+            shard_index: 1,
+            num_shards: 2,
+            skip_existing: false,
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert!(!sharded.path().join("manifest.toml").exists());
+    assert!(
+        !sharded.path().join("video01").exists()
+            && sharded.path().join("video02/meta.csv").is_file()
+    );
+    // Simulate an interrupted shard 0: a frame lost; the resumed run with skip_existing completes it.
+    generate(
+        sharded.path(),
+        &cfg,
+        SynthJob {
+            shard_index: 0,
+            num_shards: 2,
+            skip_existing: false,
+        },
+        &|| {},
+    )
+    .unwrap();
+    std::fs::remove_file(sharded.path().join("video03/frames/001.png")).unwrap();
+    generate(
+        sharded.path(),
+        &cfg,
+        SynthJob {
+            shard_index: 0,
+            num_shards: 2,
+            skip_existing: true,
+        },
+        &|| {},
+    )
+    .unwrap();
+    for rel in [
+        "manifest.toml",
+        "video01/frames/002.png",
+        "video02/simulation/000.png",
+        "video03/frames/001.png",
+        "video03/meta.csv",
+    ] {
+        assert_eq!(
+            std::fs::read(whole.path().join(rel)).unwrap(),
+            std::fs::read(sharded.path().join(rel)).unwrap(),
+            "{rel}"
+        );
+    }
+    assert!(generate(
+        sharded.path(),
+        &cfg,
+        SynthJob {
+            shard_index: 2,
+            num_shards: 2,
+            skip_existing: false
+        },
+        &|| {}
+    )
+    .is_err());
 }
