@@ -3,7 +3,7 @@
 //! candle.
 //!
 //! With the `cuda` feature (off by default; needs the CUDA toolkit at build time) candle is built with CUDA
-//! and [`Network::new_on`] accepts a CUDA device.
+//! and [`Network::new`] builds on the first GPU when one is present ([`default_device`]).
 
 pub mod bench;
 pub mod checkpoint;
@@ -19,12 +19,15 @@ pub mod segmenter;
 pub mod ternausnet;
 pub mod train;
 
+pub use checkpoint::{load_checkpoint, read_meta, save_checkpoint, CheckpointMeta};
 pub use dual::{DualConfig, DUAL};
 pub use error::{ModelError, Result};
-pub use layers::{check_size, Width};
-pub use net::{frames_to_tensor, masks_to_tensor, ModelKind, Network};
-pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
-pub use checkpoint::{load_checkpoint, read_meta, save_checkpoint, CheckpointMeta};
-pub use loss::LossKind;
 pub use import::{load_encoder_weights, run_encoder_files, EncoderArch, LoadedEncoder};
-pub use train::{load_split, train, train_with, validate, EncoderInit, Sample, TrainConfig, TrainEvent, TrainSummary};
+pub use layers::{check_size, Width};
+pub use loss::LossKind;
+pub use net::{default_device, frames_to_tensor, masks_to_tensor, ModelKind, Network};
+pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
+pub use train::{
+    load_split, train, train_with, validate, EncoderInit, Sample, TrainConfig, TrainEvent,
+    TrainSummary,
+};

@@ -1,0 +1,165 @@
+//! The dual-branch network of Colleoni, Edwards & Stoyanov, "Synthetic and Real Inputs for Tool
+//! Segmentation in Robotic Surgery", MICCAI 2020: an RGB branch (the ResNet-50 of RASNet) and a branch on the
+//! simulated tool mask rendered from the robot's kinematics, fused and decoded by the RASNet decoder.
+//!
+//! The paper gives the sim branch's structure (7×7 stride-2 conv + BN + ReLU on the 1-channel mask, then four
+//! blocks that each concatenate the previous sim output with the RGB residual stage at the same resolution,
+//! then conv1×1 (doubling channels) → conv3×3 → conv3×3 stride 2, each + BN + ReLU) but neither channel widths
+//! nor the exact fusion. Every such choice is in [`DUAL`] (one place) and documented there.
+//!
+//! # Shapes
+//! Published widths ([`DUAL`]), input frame N×3×256×320 and mask N×1×256×320:
+//!
+//! | tensor | shape |
+//! |---|---|
+//! | sim0 = ReLU(BN(conv7×7/2(mask))) | N×64×128×160 |
+//! | block1([sim0, RGB stem 64@128×160]) | N×128×64×80 |
+//! | block2([block1, e1 256@64×80]) | N×256×32×40 |
+//! | block3([block2, e2 512@32×40]) | N×512×16×20 |
+//! | block4([block3, e3 1024@16×20]) | N×1024×8×10 |
+//! | deep = [e4 2048, block4 1024] | N×3072×8×10 |
+//! | a3 low = proj1×1([e3, block3]) 1536→1024 | N×1024×16×20 |
+//! | a2 low = proj1×1([e2, block2]) 768→512 | N×512×32×40 |
+//! | a1 low = proj1×1([e1, block1]) 384→256 | N×256×64×80 |
+//! | logits (RASNet decoder, `Dec(3072→1024)` first) | N×1×256×320 |
+
+use candle_core::Tensor;
+use candle_nn::VarBuilder;
+
+use crate::error::{ModelError, Result};
+use crate::layers::{check_size, ConvBnRelu, Width};
+use crate::rasnet::RasDecoder;
+use crate::resnet::ResNet50Encoder;
+
+/// The dual network's free choices, in one place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DualConfig {
+    /// Channels of the sim stem (7×7, stride 2, padding 3): as the RGB stem, 64.
+    pub sim_stem: usize,
+    /// Output channels of sim blocks 1–4. Each block's conv1×1 doubles the previous sim width
+    /// (64 → 128 → 256 → 512 → 1024), half the RGB stage it is later fused with.
+    pub sim_blocks: [usize; 4],
+    /// The RGB feature block i concatenates: 0 = the stem (before the max-pool; block 1 works at H/2, where
+    /// ResNet has no residual stage yet), k = layer k. Block i's output is at half that resolution.
+    pub rgb_inputs: [usize; 4],
+    /// Fusion: the deepest decoder input is `cat(layer4, block4)`; the AFM at H/16, H/8, H/4 takes
+    /// `cat(layer3, block3)`, `cat(layer2, block2)`, `cat(layer1, block1)` through a 1×1 convolution (with bias)
+    /// down to the decoder's channels. `true` is the only fusion implemented; kept as a field so that the
+    /// choice is named and visible.
+    pub fuse_skips_from_both: bool,
+}
+
+/// The dual network's configuration (published widths; the width multiplier scales every count).
+pub const DUAL: DualConfig = DualConfig {
+    sim_stem: 64,
+    sim_blocks: [128, 256, 512, 1024],
+    rgb_inputs: [0, 1, 2, 3],
+    fuse_skips_from_both: true,
+};
+
+/// One sim block: conv1×1 → conv3×3 → conv3×3 stride 2, each + BN + ReLU. Keys `conv1.*`, `conv2.*`, `conv3.*`.
+#[derive(Debug, Clone)]
+struct SimBlock {
+    c1: ConvBnRelu,
+    c2: ConvBnRelu,
+    c3: ConvBnRelu,
+}
+
+impl SimBlock {
+    fn new(cin: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+        Ok(Self {
+            c1: ConvBnRelu::new(cin, cout, 1, 1, 0, true, vb.pp("conv1"))?,
+            c2: ConvBnRelu::new(cout, cout, 3, 1, 1, true, vb.pp("conv2"))?,
+            c3: ConvBnRelu::new(cout, cout, 3, 2, 1, true, vb.pp("conv3"))?,
+        })
+    }
+
+    fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let h = self.c1.forward_t(x, train)?;
+        let h = self.c2.forward_t(&h, train)?;
+        self.c3.forward_t(&h, train)
+    }
+}
+
+/// The dual-branch network (see the module docs and [`DUAL`]).
+#[derive(Debug, Clone)]
+pub struct DualNet {
+    encoder: ResNet50Encoder,
+    sim_stem: ConvBnRelu,
+    sim_blocks: Vec<SimBlock>,
+    decoder: RasDecoder,
+}
+
+impl DualNet {
+    /// Builds under `vb`: `encoder.*` (torchvision ResNet-50 keys), `sim.stem.*`, `sim.blockK.*`, `decoder.*`.
+    pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
+        let cfg = DUAL;
+        let encoder = ResNet50Encoder::new(width, vb.pp("encoder"))?;
+        let rgb = [
+            encoder.stem_channels,
+            encoder.layer_channels[0],
+            encoder.layer_channels[1],
+            encoder.layer_channels[2],
+        ];
+        let sim_stem_c = width.ch(cfg.sim_stem);
+        let sim_stem = ConvBnRelu::new(1, sim_stem_c, 7, 2, 3, true, vb.pp("sim.stem"))?;
+        let mut prev = sim_stem_c;
+        let mut sim_blocks = Vec::with_capacity(4);
+        let mut sim_c = [0usize; 4];
+        for i in 0..4 {
+            let cout = width.ch(cfg.sim_blocks[i]);
+            sim_blocks.push(SimBlock::new(
+                prev + rgb[cfg.rgb_inputs[i]],
+                cout,
+                vb.pp(format!("sim.block{}", i + 1)),
+            )?);
+            sim_c[i] = cout;
+            prev = cout;
+        }
+        let [l1, l2, l3, l4] = encoder.layer_channels;
+        let decoder = RasDecoder::new(
+            width,
+            l4 + sim_c[3],
+            [l3 + sim_c[2], l2 + sim_c[1], l1 + sim_c[0]],
+            vb.pp("decoder"),
+        )?;
+        Ok(Self {
+            encoder,
+            sim_stem,
+            sim_blocks,
+            decoder,
+        })
+    }
+
+    /// The RGB encoder.
+    pub fn encoder(&self) -> &ResNet50Encoder {
+        &self.encoder
+    }
+
+    /// Logits N×1×H×W from normalised frames N×3×H×W and simulated masks N×1×H×W in [0, 1].
+    pub fn forward_t(&self, x: &Tensor, sim: &Tensor, train: bool) -> Result<Tensor> {
+        let (n, _, h, w) = x.dims4()?;
+        check_size(h, w)?;
+        let (sn, sc, sh, sw) = sim.dims4()?;
+        if (sn, sc, sh, sw) != (n, 1, h, w) {
+            return Err(ModelError::Input(format!(
+                "simulated masks are {sn}×{sc}×{sh}×{sw}, the frames need {n}×1×{h}×{w}"
+            )));
+        }
+        let f = self.encoder.forward_t(x, train)?;
+        let rgb = [&f.stem, &f.layers[0], &f.layers[1], &f.layers[2]];
+        let mut s = self.sim_stem.forward_t(sim, train)?;
+        let mut outs = Vec::with_capacity(4);
+        for (i, block) in self.sim_blocks.iter().enumerate() {
+            let input = Tensor::cat(&[&s, rgb[DUAL.rgb_inputs[i]]], 1)?;
+            s = block.forward_t(&input, train)?;
+            outs.push(s.clone());
+        }
+        let [e1, e2, e3, e4] = &f.layers;
+        let deep = Tensor::cat(&[e4, &outs[3]], 1)?;
+        let k3 = Tensor::cat(&[e3, &outs[2]], 1)?;
+        let k2 = Tensor::cat(&[e2, &outs[1]], 1)?;
+        let k1 = Tensor::cat(&[e1, &outs[0]], 1)?;
+        self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)
+    }
+}

@@ -1,0 +1,128 @@
+//! The [`Segmenter`] plug-in trait: batch inference from frames (and, for some, simulated masks) to
+//! probability maps. Implemented by every [`Network`] and by the non-learned [`SimOnly`] baseline.
+
+use candle_nn::ops::sigmoid;
+use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+
+use crate::error::{ModelError, Result};
+use crate::net::{frames_to_tensor, masks_to_tensor, Network};
+
+/// A per-pixel tool probability in [0, 1].
+pub type ProbabilityMap = ImageBuffer<Luma<f32>, Vec<f32>>;
+
+/// A segmentation method (object-safe: pipelines hold `Box<dyn Segmenter>`).
+pub trait Segmenter {
+    /// Short name for reports ("ternausnet11", "rasnet", "dual", "sim-only").
+    fn name(&self) -> &str;
+    /// Whether [`Segmenter::predict`] needs the simulated masks.
+    fn needs_sim_mask(&self) -> bool;
+    /// Probability maps at the input size, one per frame. `sims`, when given, has one mask per frame at the
+    /// frames' size.
+    fn predict(
+        &self,
+        frames: &[RgbImage],
+        sims: Option<&[GrayImage]>,
+    ) -> Result<Vec<ProbabilityMap>>;
+}
+
+impl Segmenter for Network {
+    fn name(&self) -> &str {
+        self.kind().as_str()
+    }
+
+    fn needs_sim_mask(&self) -> bool {
+        self.kind().needs_sim_mask()
+    }
+
+    /// Eval mode (running batch-norm statistics); frames must be H, W divisible by 32.
+    fn predict(
+        &self,
+        frames: &[RgbImage],
+        sims: Option<&[GrayImage]>,
+    ) -> Result<Vec<ProbabilityMap>> {
+        if frames.is_empty() {
+            return Ok(Vec::new());
+        }
+        let x = frames_to_tensor(frames, self.device())?;
+        let sim = match (self.needs_sim_mask(), sims) {
+            (true, Some(s)) => {
+                check_sims(frames, s)?;
+                Some(masks_to_tensor(s, self.device())?)
+            }
+            (true, None) => {
+                return Err(ModelError::Input(format!(
+                    "{} needs the simulated masks",
+                    self.name()
+                )))
+            }
+            (false, _) => None,
+        };
+        let p = sigmoid(&self.forward_t(&x, sim.as_ref(), false)?)?;
+        let (n, _, h, w) = p.dims4()?;
+        let flat = p.flatten_all()?.to_vec1::<f32>()?;
+        let plane = h * w;
+        (0..n)
+            .map(|i| {
+                ProbabilityMap::from_raw(
+                    w as u32,
+                    h as u32,
+                    flat[i * plane..(i + 1) * plane].to_vec(),
+                )
+                .ok_or_else(|| ModelError::Input("probability map size".into()))
+            })
+            .collect()
+    }
+}
+
+fn check_sims(frames: &[RgbImage], sims: &[GrayImage]) -> Result<()> {
+    if sims.len() != frames.len() {
+        return Err(ModelError::Input(format!(
+            "{} frames but {} simulated masks",
+            frames.len(),
+            sims.len()
+        )));
+    }
+    for (i, (f, s)) in frames.iter().zip(sims).enumerate() {
+        if f.dimensions() != s.dimensions() {
+            return Err(ModelError::Input(format!(
+                "frame {i} is {:?} but its simulated mask is {:?} (W×H)",
+                f.dimensions(),
+                s.dimensions()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The non-learned baseline: the simulated mask itself is the prediction (255 → 1, 0 → 0).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SimOnly;
+
+impl Segmenter for SimOnly {
+    fn name(&self) -> &str {
+        "sim-only"
+    }
+
+    fn needs_sim_mask(&self) -> bool {
+        true
+    }
+
+    fn predict(
+        &self,
+        frames: &[RgbImage],
+        sims: Option<&[GrayImage]>,
+    ) -> Result<Vec<ProbabilityMap>> {
+        let sims =
+            sims.ok_or_else(|| ModelError::Input("sim-only needs the simulated masks".into()))?;
+        check_sims(frames, sims)?;
+        Ok(sims
+            .iter()
+            .map(|s| {
+                let (w, h) = s.dimensions();
+                ProbabilityMap::from_fn(w, h, |x, y| {
+                    Luma([f32::from(s.get_pixel(x, y).0[0]) / 255.0])
+                })
+            })
+            .collect())
+    }
+}

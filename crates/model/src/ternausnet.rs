@@ -1,0 +1,181 @@
+//! TernausNet-11: a U-Net with a VGG-11 encoder.
+//!
+//! Iglovikov & Shvets, "TernausNet: U-Net with VGG11 Encoder Pre-Trained on ImageNet for Image Segmentation",
+//! arXiv:1801.05746 (2018); the layer table follows `UNet11` of ternaus/robot-surgery-segmentation
+//! (`models.py`, MIT), as used by Shvets et al. 2018 for robotic instrument segmentation (SPEC §5).
+//!
+//! Encoder: torchvision VGG-11 `features` convolutions 0, 3, 6, 8, 11, 13, 16, 18 (keys
+//! `encoder.features.N.{weight,bias}`, so a torchvision `features.N.*` file maps one-to-one), each + ReLU,
+//! with 2×2 max-pools between stages. No batch norm anywhere. `DecoderBlock(in, mid, out)` = conv3×3(in, mid)
+//! + ReLU → ConvTranspose(mid, out, k4, s2, p1) + ReLU; 32 base filters.
+//!
+//! # Shapes
+//! Published widths (multiply every channel count by the width multiplier, minimum 8), input N×3×H×W with
+//! H, W divisible by 32:
+//!
+//! | tensor | shape |
+//! |---|---|
+//! | conv1 (3→64) | N×64×H×W |
+//! | conv2 (64→128) | N×128×H/2×W/2 |
+//! | conv3 (128→256→256) | N×256×H/4×W/4 |
+//! | conv4 (256→512→512) | N×512×H/8×W/8 |
+//! | conv5 (512→512→512) | N×512×H/16×W/16 |
+//! | center = Dec(512, 512, 256)(pool(conv5)) | N×256×H/16×W/16 |
+//! | dec5 = Dec(768, 512, 256)[center, conv5] | N×256×H/8×W/8 |
+//! | dec4 = Dec(768, 512, 128)[dec5, conv4] | N×128×H/4×W/4 |
+//! | dec3 = Dec(384, 256, 64)[dec4, conv3] | N×64×H/2×W/2 |
+//! | dec2 = Dec(192, 128, 32)[dec3, conv2] | N×32×H×W |
+//! | dec1 = conv3×3(96, 32) + ReLU [dec2, conv1] | N×32×H×W |
+//! | logits = conv1×1(32, 1) | N×1×H×W |
+
+use candle_core::{Module, Tensor};
+use candle_nn::{Conv2d, ConvTranspose2d, VarBuilder};
+
+use crate::error::Result;
+use crate::layers::{check_size, conv2d, conv_transpose2d, max_pool2x2, Width};
+
+/// torchvision VGG-11 `features` indices of the convolutions TernausNet uses, with published (in, out).
+pub const VGG11_CONVS: [(usize, usize, usize); 8] = [
+    (0, 3, 64),
+    (3, 64, 128),
+    (6, 128, 256),
+    (8, 256, 256),
+    (11, 256, 512),
+    (13, 512, 512),
+    (16, 512, 512),
+    (18, 512, 512),
+];
+
+/// Which convolutions (indices into [`VGG11_CONVS`]) form each of the five stages; a 2×2 max-pool precedes
+/// every stage but the first.
+const STAGES: [&[usize]; 5] = [&[0], &[1], &[2, 3], &[4, 5], &[6, 7]];
+
+/// The VGG-11 encoder of TernausNet (eval and train are the same: no batch norm, no dropout).
+#[derive(Debug, Clone)]
+pub struct Vgg11Encoder {
+    convs: Vec<Conv2d>,
+    /// Output channels of each stage.
+    pub stage_channels: [usize; 5],
+}
+
+impl Vgg11Encoder {
+    /// Builds under `vb` with keys `features.N.{weight,bias}`.
+    pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
+        let mut convs = Vec::with_capacity(8);
+        for &(idx, cin, cout) in &VGG11_CONVS {
+            let cin = if idx == 0 { 3 } else { width.ch(cin) };
+            convs.push(conv2d(
+                cin,
+                width.ch(cout),
+                3,
+                1,
+                1,
+                true,
+                vb.pp(format!("features.{idx}")),
+            )?);
+        }
+        let stage_channels = [64, 128, 256, 512, 512].map(|c| width.ch(c));
+        Ok(Self {
+            convs,
+            stage_channels,
+        })
+    }
+
+    /// The five stage outputs conv1 … conv5, each after its stage's last ReLU.
+    pub fn forward(&self, x: &Tensor) -> Result<Vec<Tensor>> {
+        let mut outs: Vec<Tensor> = Vec::with_capacity(5);
+        let mut h = x.clone();
+        for (s, convs) in STAGES.iter().enumerate() {
+            if s > 0 {
+                h = max_pool2x2(&h)?;
+            }
+            for &i in convs.iter() {
+                h = self.convs[i].forward(&h)?.relu()?;
+            }
+            outs.push(h.clone());
+        }
+        Ok(outs)
+    }
+}
+
+/// TernausNet's `DecoderBlock`: conv3×3 + ReLU → ConvTranspose(k4, s2, p1) + ReLU (keys `conv.*`, `deconv.*`).
+#[derive(Debug, Clone)]
+struct DecoderBlock {
+    conv: Conv2d,
+    deconv: ConvTranspose2d,
+}
+
+impl DecoderBlock {
+    fn new(cin: usize, mid: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+        Ok(Self {
+            conv: conv2d(cin, mid, 3, 1, 1, true, vb.pp("conv"))?,
+            deconv: conv_transpose2d(mid, cout, 4, 2, 1, vb.pp("deconv"))?,
+        })
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        Ok(self
+            .deconv
+            .forward(&self.conv.forward(x)?.relu()?)?
+            .relu()?)
+    }
+}
+
+/// TernausNet-11 (see the module docs for the layer table).
+#[derive(Debug, Clone)]
+pub struct TernausNet11 {
+    encoder: Vgg11Encoder,
+    center: DecoderBlock,
+    dec5: DecoderBlock,
+    dec4: DecoderBlock,
+    dec3: DecoderBlock,
+    dec2: DecoderBlock,
+    dec1: Conv2d,
+    last: Conv2d,
+}
+
+impl TernausNet11 {
+    /// Builds under `vb`: `encoder.features.N.*`, `center.*`, `dec5.*` … `dec2.*`, `dec1.*`, `final.*`.
+    pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
+        let encoder = Vgg11Encoder::new(width, vb.pp("encoder"))?;
+        let [c1, c2, c3, c4, c5] = encoder.stage_channels;
+        let nf = 32usize;
+        let w = |c: usize| width.ch(c);
+        let center = DecoderBlock::new(c5, w(nf * 16), w(nf * 8), vb.pp("center"))?;
+        let dec5 = DecoderBlock::new(w(nf * 8) + c5, w(nf * 16), w(nf * 8), vb.pp("dec5"))?;
+        let dec4 = DecoderBlock::new(w(nf * 8) + c4, w(nf * 16), w(nf * 4), vb.pp("dec4"))?;
+        let dec3 = DecoderBlock::new(w(nf * 4) + c3, w(nf * 8), w(nf * 2), vb.pp("dec3"))?;
+        let dec2 = DecoderBlock::new(w(nf * 2) + c2, w(nf * 4), w(nf), vb.pp("dec2"))?;
+        let dec1 = conv2d(w(nf) + c1, w(nf), 3, 1, 1, true, vb.pp("dec1"))?;
+        let last = conv2d(w(nf), 1, 1, 1, 0, true, vb.pp("final"))?;
+        Ok(Self {
+            encoder,
+            center,
+            dec5,
+            dec4,
+            dec3,
+            dec2,
+            dec1,
+            last,
+        })
+    }
+
+    /// The encoder.
+    pub fn encoder(&self) -> &Vgg11Encoder {
+        &self.encoder
+    }
+
+    /// Logits N×1×H×W from normalised frames N×3×H×W.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (_, _, h, w) = x.dims4()?;
+        check_size(h, w)?;
+        let e = self.encoder.forward(x)?;
+        let center = self.center.forward(&max_pool2x2(&e[4])?)?;
+        let d5 = self.dec5.forward(&Tensor::cat(&[&center, &e[4]], 1)?)?;
+        let d4 = self.dec4.forward(&Tensor::cat(&[&d5, &e[3]], 1)?)?;
+        let d3 = self.dec3.forward(&Tensor::cat(&[&d4, &e[2]], 1)?)?;
+        let d2 = self.dec2.forward(&Tensor::cat(&[&d3, &e[1]], 1)?)?;
+        let d1 = self.dec1.forward(&Tensor::cat(&[&d2, &e[0]], 1)?)?.relu()?;
+        Ok(self.last.forward(&d1)?)
+    }
+}

@@ -1,0 +1,443 @@
+//! Training: Adam (lr 1e-3, β = (0.9, 0.999), no weight decay: candle-nn's AdamW with `weight_decay: 0`,
+//! SPEC §7), random horizontal and vertical flips, validation IoU after every epoch, the best weights kept as
+//! a checkpoint, `last` kept for `--resume`, a time budget, all randomness from one seed.
+//!
+//! Files in the output folder: `best.safetensors` + `best.json` (highest validation IoU so far) and
+//! `last.safetensors` + `last.json` (end of the latest epoch). Resuming restarts Adam's moment estimates
+//! (they are not stored); weights, epoch count, best IoU and the data order's random stream continue.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use image::{imageops, GrayImage, RgbImage};
+use kinseg_data::{load_ground_truth, read_gray, read_rgb, Dataset, Preprocess, Split};
+use kinseg_metrics::{Confusion, Threshold};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::checkpoint::{load_checkpoint, save_checkpoint, CheckpointMeta, CHECKPOINT_FORMAT};
+use crate::error::{ModelError, Result};
+use crate::layers::{check_size, Width};
+use crate::loss::{loss, LossKind};
+use crate::net::{frames_to_tensor, masks_to_tensor, ModelKind, Network};
+use crate::segmenter::{ProbabilityMap, Segmenter};
+
+/// One preprocessed training or validation sample.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Frame at the network's input size.
+    pub frame: RgbImage,
+    /// Ground truth (0/255) at the input size (nearest).
+    pub mask: GrayImage,
+    /// Simulated mask (0/255) at the input size, when the dataset has one.
+    pub sim: Option<GrayImage>,
+}
+
+/// Reads and preprocesses every frame of `split` to `height`×`width` (frames Catmull–Rom, masks nearest,
+/// each video's crop from `Preprocess::for_frame_size`).
+pub fn load_split(
+    ds: &Dataset,
+    split: Split,
+    height: u32,
+    width: u32,
+    need_sim: bool,
+) -> Result<Vec<Sample>> {
+    let mut out = Vec::new();
+    for video in ds.split(split) {
+        let pre = Preprocess {
+            height,
+            width,
+            ..Preprocess::for_frame_size(video.frame_size.0, video.frame_size.1)
+        };
+        for rec in &video.frames {
+            let frame = pre.frame(&read_rgb(&rec.frame)?)?;
+            let mask = pre.mask(&load_ground_truth(rec)?)?;
+            let sim = match (&rec.simulation, need_sim) {
+                (Some(p), _) => Some(pre.mask(&read_gray(p)?)?),
+                (None, true) => {
+                    return Err(ModelError::Input(format!(
+                        "frame {} of video {} has no simulated mask, which the dual network needs",
+                        rec.name, video.name
+                    )))
+                }
+                (None, false) => None,
+            };
+            out.push(Sample { frame, mask, sim });
+        }
+    }
+    Ok(out)
+}
+
+/// Training settings (defaults: the paper's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainConfig {
+    /// Network.
+    pub model: ModelKind,
+    /// Width multiplier.
+    pub width: f64,
+    /// Input height (divisible by 32).
+    pub input_height: usize,
+    /// Input width (divisible by 32).
+    pub input_width: usize,
+    /// Epochs in total (a resumed run continues up to this count).
+    pub epochs: usize,
+    /// Batch size (≥ 2 for networks with batch norm).
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Loss.
+    pub loss: LossKind,
+    /// Random horizontal and vertical flips (each with probability ½).
+    pub flips: bool,
+    /// Stop after the step that crosses this many minutes (then validate and save as after an epoch).
+    pub max_minutes: Option<f64>,
+    /// Threshold for the validation IoU.
+    pub threshold: f64,
+    /// Seed of the initial weights, the data order and the augmentation.
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::Dual,
+            width: 1.0,
+            input_height: 256,
+            input_width: 320,
+            epochs: 50,
+            batch: 4,
+            lr: 1e-3,
+            loss: LossKind::BceSoftIou,
+            flips: true,
+            max_minutes: None,
+            threshold: 0.3,
+            seed: 0,
+        }
+    }
+}
+
+/// What the training loop reports as it goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrainEvent {
+    /// An epoch starts with `steps` optimisation steps.
+    EpochStart {
+        /// Epoch (0-based).
+        epoch: usize,
+        /// Steps in it.
+        steps: usize,
+    },
+    /// One optimisation step done.
+    Step {
+        /// Epoch.
+        epoch: usize,
+        /// Step within the epoch (1-based).
+        step: usize,
+        /// Loss of the batch.
+        loss: f64,
+        /// IoU of the batch (all its pixels, threshold as configured).
+        iou: f64,
+    },
+    /// Validation done.
+    Epoch {
+        /// Epoch.
+        epoch: usize,
+        /// Mean training loss of the epoch.
+        train_loss: f64,
+        /// Mean validation IoU.
+        val_iou: f64,
+        /// Whether this epoch's weights became `best`.
+        improved: bool,
+    },
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSummary {
+    /// Epochs completed in total (including resumed ones).
+    pub epochs_done: usize,
+    /// Best validation IoU.
+    pub best_val_iou: f64,
+    /// Path of the best checkpoint.
+    pub best: PathBuf,
+    /// Whether the time budget stopped the run early.
+    pub stopped_by_time: bool,
+}
+
+/// The best checkpoint's path in `out_dir`.
+pub fn best_path(out_dir: &Path) -> PathBuf {
+    out_dir.join("best.safetensors")
+}
+
+/// The latest checkpoint's path in `out_dir`.
+pub fn last_path(out_dir: &Path) -> PathBuf {
+    out_dir.join("last.safetensors")
+}
+
+/// Where a fresh run's encoder weights come from (torchvision ImageNet weights as safetensors).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EncoderInit {
+    /// The safetensors file.
+    pub path: PathBuf,
+}
+
+/// [`train_with`] without encoder weights.
+pub fn train(
+    cfg: &TrainConfig,
+    train: &[Sample],
+    val: &[Sample],
+    out_dir: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(TrainEvent),
+) -> Result<TrainSummary> {
+    train_with(cfg, train, val, out_dir, resume, None, progress)
+}
+
+/// Trains on `train`, validates on `val` after every epoch, keeps checkpoints in `out_dir` (created).
+/// With `resume`, continues from `out_dir/last.safetensors`, which must match `cfg`'s model, width and size.
+/// A fresh run (not `resume`) starts its encoder from `init` when given.
+pub fn train_with(
+    cfg: &TrainConfig,
+    train: &[Sample],
+    val: &[Sample],
+    out_dir: &Path,
+    resume: bool,
+    init: Option<&EncoderInit>,
+    progress: &mut dyn FnMut(TrainEvent),
+) -> Result<TrainSummary> {
+    check_size(cfg.input_height, cfg.input_width)?;
+    let width = Width::new(cfg.width)?;
+    if cfg.batch == 0 || (cfg.model.has_batch_norm() && cfg.batch < 2) {
+        return Err(ModelError::Input(format!(
+            "batch size {} is too small: {} has batch norm on globally pooled features and needs batches of at least 2",
+            cfg.batch, cfg.model
+        )));
+    }
+    if train.is_empty() || val.is_empty() {
+        return Err(ModelError::Input(format!(
+            "need training and validation frames, got {} and {}",
+            train.len(),
+            val.len()
+        )));
+    }
+    for s in train.iter().chain(val) {
+        let (w, h) = s.frame.dimensions();
+        if (h as usize, w as usize) != (cfg.input_height, cfg.input_width) {
+            return Err(ModelError::Input(format!(
+                "a sample is {h}×{w}, the configured input size is {}×{}",
+                cfg.input_height, cfg.input_width
+            )));
+        }
+        if cfg.model.needs_sim_mask() && s.sim.is_none() {
+            return Err(ModelError::Input(
+                "the dual network needs simulated masks".into(),
+            ));
+        }
+    }
+    let (net, start_epoch, mut best_iou) = if resume {
+        let path = last_path(out_dir);
+        let (net, meta) = load_checkpoint(&path, Some(cfg.model))?;
+        if (meta.width - cfg.width).abs() > 1e-12
+            || meta.input_height != cfg.input_height
+            || meta.input_width != cfg.input_width
+        {
+            return Err(ModelError::Checkpoint {
+                path,
+                reason: format!(
+                    "width {} at {}×{}, the run asks for width {} at {}×{}",
+                    meta.width,
+                    meta.input_height,
+                    meta.input_width,
+                    cfg.width,
+                    cfg.input_height,
+                    cfg.input_width
+                ),
+            });
+        }
+        (net, meta.epoch + 1, meta.best_val_iou)
+    } else {
+        let net = Network::new(cfg.model, width, cfg.seed)?;
+        if let Some(init) = init {
+            crate::import::load_encoder_weights(&net, &init.path)?;
+        }
+        std::fs::create_dir_all(out_dir).map_err(|source| ModelError::Io {
+            path: out_dir.to_path_buf(),
+            source,
+        })?;
+        (net, 0, f64::NEG_INFINITY)
+    };
+    let mut opt = AdamW::new(
+        net.trainable_vars()?,
+        ParamsAdamW {
+            lr: cfg.lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.0,
+        },
+    )?;
+    let threshold = Threshold::new(cfg.threshold)?;
+    let started = Instant::now();
+    let mut stopped_by_time = false;
+    let mut epochs_done = start_epoch;
+    for epoch in start_epoch..cfg.epochs {
+        // One stream per epoch: a resumed run draws what the uninterrupted run would have.
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            cfg.seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(epoch as u64 + 1)),
+        );
+        let mut order: Vec<usize> = (0..train.len()).collect();
+        order.shuffle(&mut rng);
+        let min_batch = if cfg.model.has_batch_norm() { 2 } else { 1 };
+        let batches: Vec<&[usize]> = order
+            .chunks(cfg.batch)
+            .filter(|b| b.len() >= min_batch)
+            .collect();
+        progress(TrainEvent::EpochStart {
+            epoch,
+            steps: batches.len(),
+        });
+        let mut loss_sum = 0.0;
+        for (i, idx) in batches.iter().enumerate() {
+            let mut frames = Vec::with_capacity(idx.len());
+            let mut masks = Vec::with_capacity(idx.len());
+            let mut sims = Vec::with_capacity(idx.len());
+            for &k in idx.iter() {
+                let s = &train[k];
+                let (h, v) = if cfg.flips {
+                    (rng.random::<bool>(), rng.random::<bool>())
+                } else {
+                    (false, false)
+                };
+                frames.push(flip(&s.frame, h, v));
+                masks.push(flip(&s.mask, h, v));
+                if let Some(sim) = &s.sim {
+                    sims.push(flip(sim, h, v));
+                }
+            }
+            let x = frames_to_tensor(&frames, net.device())?;
+            let g = masks_to_tensor(&masks, net.device())?;
+            let sim = if cfg.model.needs_sim_mask() {
+                Some(masks_to_tensor(&sims, net.device())?)
+            } else {
+                None
+            };
+            let logits = net.forward_t(&x, sim.as_ref(), true)?;
+            let l = loss(cfg.loss, &logits, &g)?;
+            opt.backward_step(&l)?;
+            let lv = f64::from(l.to_scalar::<f32>()?);
+            loss_sum += lv;
+            let iou = batch_iou(&logits, &g, cfg.threshold)?;
+            progress(TrainEvent::Step {
+                epoch,
+                step: i + 1,
+                loss: lv,
+                iou,
+            });
+            if let Some(m) = cfg.max_minutes {
+                if started.elapsed().as_secs_f64() > m * 60.0 {
+                    stopped_by_time = true;
+                    break;
+                }
+            }
+        }
+        let val_iou = validate(&net, val, cfg.batch, threshold)?;
+        let improved = val_iou > best_iou;
+        if improved {
+            best_iou = val_iou;
+        }
+        let meta = CheckpointMeta {
+            format: CHECKPOINT_FORMAT,
+            model: cfg.model,
+            width: cfg.width,
+            input_height: cfg.input_height,
+            input_width: cfg.input_width,
+            epoch,
+            val_iou,
+            best_val_iou: best_iou,
+            seed: cfg.seed,
+            loss: cfg.loss,
+        };
+        if improved {
+            save_checkpoint(&net, &meta, &best_path(out_dir))?;
+        }
+        save_checkpoint(&net, &meta, &last_path(out_dir))?;
+        epochs_done = epoch + 1;
+        progress(TrainEvent::Epoch {
+            epoch,
+            train_loss: loss_sum / batches.len().max(1) as f64,
+            val_iou,
+            improved,
+        });
+        if stopped_by_time {
+            break;
+        }
+    }
+    Ok(TrainSummary {
+        epochs_done,
+        best_val_iou: best_iou,
+        best: best_path(out_dir),
+        stopped_by_time,
+    })
+}
+
+/// Mean per-frame IoU of `net` (eval mode) on `samples`, probabilities quantised to 8 bits as in the PNGs
+/// `predict` writes, then thresholded.
+pub fn validate(
+    net: &Network,
+    samples: &[Sample],
+    batch: usize,
+    threshold: Threshold,
+) -> Result<f64> {
+    let mut sum = 0.0;
+    for chunk in samples.chunks(batch.max(1)) {
+        let frames: Vec<RgbImage> = chunk.iter().map(|s| s.frame.clone()).collect();
+        let sims: Option<Vec<GrayImage>> = chunk.iter().map(|s| s.sim.clone()).collect();
+        let probs = net.predict(&frames, sims.as_deref())?;
+        for (p, s) in probs.iter().zip(chunk) {
+            sum += Confusion::from_images(&to_gray(p), &s.mask, threshold)?.iou();
+        }
+    }
+    Ok(sum / samples.len() as f64)
+}
+
+/// A probability map as 8-bit (`round(p·255)`).
+pub fn to_gray(p: &ProbabilityMap) -> GrayImage {
+    let (w, h) = p.dimensions();
+    let data = p
+        .as_raw()
+        .iter()
+        .map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    GrayImage::from_raw(w, h, data).unwrap_or_else(|| GrayImage::new(w, h))
+}
+
+fn batch_iou(
+    logits: &candle_core::Tensor,
+    target: &candle_core::Tensor,
+    threshold: f64,
+) -> Result<f64> {
+    let logit_t = (threshold / (1.0 - threshold)).ln();
+    let pred = logits.gt(logit_t)?.to_dtype(candle_core::DType::F32)?;
+    let g = target.ge(0.5)?.to_dtype(candle_core::DType::F32)?;
+    let inter = f64::from((&pred * &g)?.sum_all()?.to_scalar::<f32>()?);
+    let union = f64::from(pred.sum_all()?.to_scalar::<f32>()?)
+        + f64::from(g.sum_all()?.to_scalar::<f32>()?)
+        - inter;
+    Ok(if union == 0.0 { 1.0 } else { inter / union })
+}
+
+fn flip<P: image::Pixel + 'static>(
+    img: &image::ImageBuffer<P, Vec<P::Subpixel>>,
+    h: bool,
+    v: bool,
+) -> image::ImageBuffer<P, Vec<P::Subpixel>> {
+    let mut out = img.clone();
+    if h {
+        imageops::flip_horizontal_in_place(&mut out);
+    }
+    if v {
+        imageops::flip_vertical_in_place(&mut out);
+    }
+    out
+}

@@ -1,0 +1,170 @@
+//! `kinseg train`: trains TernausNet-11, RASNet or the dual network on a dataset's training split, validates
+//! on its validation split after every epoch and keeps the best weights (`best.safetensors` + `best.json`)
+//! and the latest (`last.*`, for `--resume`) in `--out` (SPEC §5).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use kinseg_data::{Dataset, Split};
+use kinseg_model::{load_split, LossKind, ModelKind, TrainConfig, TrainEvent};
+
+use super::progress::progress_bar;
+
+/// Arguments of `kinseg train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Dataset folder (with `manifest.toml`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Network: ternausnet11, rasnet or dual.
+    #[arg(long)]
+    model: String,
+    /// Channel-width multiplier (every channel count × W, at least 8); 1.0 is the published network.
+    #[arg(long, default_value_t = 1.0)]
+    width: f64,
+    /// Epochs.
+    #[arg(long, default_value_t = 50)]
+    epochs: usize,
+    /// Batch size (at least 2 for rasnet and dual).
+    #[arg(long, default_value_t = 4)]
+    batch: usize,
+    /// Network input size HEIGHTxWIDTH, both divisible by 32.
+    #[arg(long, default_value = "256x320")]
+    size: String,
+    /// Loss: bce-iou (BCE + 1 − soft IoU, the paper's), ternaus (TernausNet's BCE − w·log soft IoU) or
+    /// rasnet (BCE − w·log soft Dice).
+    #[arg(long, default_value = "bce-iou")]
+    loss: String,
+    /// Weight w of the ternaus and rasnet losses.
+    #[arg(long, default_value_t = 0.3)]
+    loss_weight: f64,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Torchvision ImageNet encoder weights (safetensors: VGG-11 `features.N.*` or ResNet-50 `conv1`, `layerK.*`).
+    #[arg(long)]
+    encoder_weights: Option<PathBuf>,
+    /// Seed of the initial weights, data order and augmentation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue from `--out`/last.safetensors.
+    #[arg(long)]
+    resume: bool,
+    /// Stop after this many minutes (validating and saving first).
+    #[arg(long)]
+    max_minutes: Option<f64>,
+    /// No random flips.
+    #[arg(long)]
+    no_flips: bool,
+}
+
+/// Parses `HEIGHTxWIDTH`.
+pub fn parse_hw(text: &str, option: &str) -> anyhow::Result<(usize, usize)> {
+    let parse = || -> Option<(usize, usize)> {
+        let (h, w) = text.split_once(['x', 'X'])?;
+        Some((h.trim().parse().ok()?, w.trim().parse().ok()?))
+    };
+    match parse() {
+        Some((h, w)) if h > 0 && w > 0 => Ok((h, w)),
+        _ => bail!("{option} {text:?}: expected HEIGHTxWIDTH, e.g. 256x320"),
+    }
+}
+
+/// Parses `--loss`.
+pub fn parse_loss(name: &str, weight: f64) -> anyhow::Result<LossKind> {
+    if !(0.0..=1.0).contains(&weight) {
+        bail!("--loss-weight {weight}: expected a value in [0, 1]");
+    }
+    Ok(match name {
+        "bce-iou" => LossKind::BceSoftIou,
+        "ternaus" => LossKind::TernausJaccard { weight },
+        "rasnet" => LossKind::RasnetDice { weight },
+        other => bail!("--loss {other:?}: expected bce-iou, ternaus or rasnet"),
+    })
+}
+
+/// Runs `kinseg train`.
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    let model: ModelKind = args.model.parse()?;
+    let (h, w) = parse_hw(&args.size, "--size")?;
+    kinseg_model::check_size(h, w)?;
+    kinseg_model::Width::new(args.width)?;
+    let loss = parse_loss(&args.loss, args.loss_weight)?;
+    let cfg = TrainConfig {
+        model,
+        width: args.width,
+        input_height: h,
+        input_width: w,
+        epochs: args.epochs,
+        batch: args.batch,
+        lr: args.lr,
+        loss,
+        flips: !args.no_flips,
+        max_minutes: args.max_minutes,
+        threshold: 0.3,
+        seed: args.seed,
+    };
+    let ds = Dataset::open(&args.data)
+        .with_context(|| format!("{}: cannot open the dataset", args.data.display()))?;
+    let need_sim = model.needs_sim_mask();
+    let train = load_split(&ds, Split::Train, h as u32, w as u32, need_sim)?;
+    let val = load_split(&ds, Split::Val, h as u32, w as u32, need_sim)?;
+    let init = args
+        .encoder_weights
+        .as_deref()
+        .map(|p| kinseg_model::EncoderInit {
+            path: p.to_path_buf(),
+        });
+    let mut bar = progress_bar(0, "train");
+    let epochs = args.epochs;
+    let summary = kinseg_model::train_with(
+        &cfg,
+        &train,
+        &val,
+        &args.out,
+        args.resume,
+        init.as_ref(),
+        &mut |e| match e {
+            TrainEvent::EpochStart { epoch, steps } => {
+                bar.finish_and_clear();
+                bar = progress_bar(steps as u64, &format!("epoch {}/{epochs}", epoch + 1));
+            }
+            TrainEvent::Step { loss, iou, .. } => {
+                bar.set_message(format!("loss {loss:.4} IoU {iou:.3}"));
+                bar.inc(1);
+            }
+            TrainEvent::Epoch {
+                epoch,
+                train_loss,
+                val_iou,
+                improved,
+            } => {
+                bar.finish_and_clear();
+                eprintln!(
+                    "epoch {}: train loss {train_loss:.4}, validation IoU {val_iou:.4}{}",
+                    epoch + 1,
+                    if improved { " (best)" } else { "" }
+                );
+            }
+        },
+    )
+    .with_context(|| format!("training {model} into {}", args.out.display()))?;
+    bar.finish_and_clear();
+    println!(
+        "{}",
+        serde_json::json!({
+            "model": model.as_str(),
+            "epochs_done": summary.epochs_done,
+            "best_val_iou": summary.best_val_iou,
+            "best": summary.best.display().to_string(),
+            "stopped_by_time": summary.stopped_by_time,
+            "train_frames": train.len(),
+            "val_frames": val.len(),
+        })
+    );
+    Ok(())
+}

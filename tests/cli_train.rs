@@ -1,0 +1,243 @@
+//! `kinseg train` → `kinseg predict` → `kinseg eval` on a tiny synthetic dataset, and the refusals: a
+//! checkpoint of another model kind, a truncated checkpoint, an input size not divisible by 32, each exiting 2
+//! with a clear message and touching nothing.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+use std::process::Command;
+
+fn kinseg(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
+        .args(args)
+        .output()
+        .expect("run kinseg");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn listing(dir: &Path) -> Vec<(String, u64)> {
+    let mut v = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                v.extend(listing(&p));
+            } else {
+                v.push((s(&p), std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0)));
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn train_predict_eval_and_refusals() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let (code, _, err) = kinseg(&[
+        "synth",
+        "--out",
+        &s(&data),
+        "--videos",
+        "3",
+        "--frames",
+        "4",
+        "--size",
+        "160x128",
+        "--seed",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+
+    let run = dir.path().join("run");
+    let (code, out, err) = kinseg(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "dual",
+        "--width",
+        "0.125",
+        "--size",
+        "64x96",
+        "--epochs",
+        "1",
+        "--batch",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        &s(&run),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(summary["epochs_done"], 1);
+    let best = run.join("best.safetensors");
+    assert!(best.is_file() && run.join("last.safetensors").is_file());
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("best.json")).unwrap()).unwrap();
+    assert_eq!(meta["model"], "dual");
+    assert_eq!(meta["width"], 0.125);
+    assert_eq!(
+        (meta["input_height"].as_u64(), meta["input_width"].as_u64()),
+        (Some(64), Some(96))
+    );
+    assert_eq!(meta["epoch"], 0);
+    assert_eq!(meta["seed"], 3);
+    assert!(meta["val_iou"].as_f64().unwrap() >= 0.0);
+
+    let pred = dir.path().join("pred");
+    let gt = dir.path().join("gt");
+    let (code, _, err) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(&best),
+        "--data",
+        &s(&data),
+        "--split",
+        "test",
+        "--out",
+        &s(&pred),
+        "--gt-out",
+        &s(&gt),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let files = listing(&pred);
+    assert_eq!(files.len(), 4, "{files:?}");
+    for (f, _) in &files {
+        let img = image::open(f).unwrap();
+        assert_eq!((img.width(), img.height()), (160, 128), "{f}");
+        assert_eq!(img.color(), image::ColorType::L8);
+    }
+    let (code, _, err) = kinseg(&["eval", "--pred", &s(&pred), "--gt", &s(&gt)]);
+    assert_eq!(code, 0, "{err}");
+
+    // Refusals: nothing under pred/ or run/ changes.
+    let before = (listing(&pred), listing(&run));
+    let (code, _, err) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(&best),
+        "--model",
+        "rasnet",
+        "--data",
+        &s(&data),
+        "--out",
+        &s(&pred),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("dual checkpoint, not rasnet"), "{err}");
+    let (code, _, err) = kinseg(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "ternausnet11",
+        "--width",
+        "0.125",
+        "--size",
+        "64x96",
+        "--epochs",
+        "2",
+        "--batch",
+        "2",
+        "--out",
+        &s(&run),
+        "--resume",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not ternausnet11"), "{err}");
+    let cut_dir = dir.path().join("cut");
+    std::fs::create_dir_all(&cut_dir).unwrap();
+    let bytes = std::fs::read(&best).unwrap();
+    std::fs::write(
+        cut_dir.join("best.safetensors"),
+        &bytes[..bytes.len() * 2 / 3],
+    )
+    .unwrap();
+    std::fs::copy(run.join("best.json"), cut_dir.join("best.json")).unwrap();
+    let (code, _, err) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(&cut_dir.join("best.safetensors")),
+        "--data",
+        &s(&data),
+        "--out",
+        &s(&pred),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not a valid safetensors file"), "{err}");
+    let (code, _, err) = kinseg(&[
+        "train",
+        "--data",
+        &s(&data),
+        "--model",
+        "rasnet",
+        "--size",
+        "100x96",
+        "--out",
+        &s(&run),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("divisible by 32"), "{err}");
+    assert_eq!(before, (listing(&pred), listing(&run)));
+}
+
+#[test]
+fn encoder_writes_stage_outputs_and_refuses_bad_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/model/tests/fixtures");
+    for (arch, stages) in [
+        (
+            "resnet50",
+            &["stem", "layer1", "layer2", "layer3", "layer4"][..],
+        ),
+        ("vgg11", &["conv1", "conv2", "conv3", "conv4", "conv5"][..]),
+    ] {
+        let out = dir.path().join(format!("{arch}.safetensors"));
+        let (code, _, err) = kinseg(&[
+            "encoder",
+            "--arch",
+            arch,
+            "--weights",
+            &s(&fx.join(format!("{arch}_weights.safetensors"))),
+            "--input",
+            &s(&fx.join(format!("{arch}_io.safetensors"))),
+            "--out",
+            &s(&out),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        // The safetensors header (8-byte length, then JSON) names every stage.
+        let bytes = std::fs::read(&out).unwrap();
+        let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        let header = String::from_utf8_lossy(&bytes[8..8 + n]).into_owned();
+        for st in stages {
+            assert!(header.contains(&format!("\"{st}\"")), "{arch}: {header}");
+        }
+    }
+    // VGG weights for a ResNet: the missing key is named; no output written.
+    let out = dir.path().join("bad.safetensors");
+    let (code, _, err) = kinseg(&[
+        "encoder",
+        "--arch",
+        "resnet50",
+        "--weights",
+        &s(&fx.join("vgg11_weights.safetensors")),
+        "--input",
+        &s(&fx.join("resnet50_io.safetensors")),
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("conv1.weight"), "{err}");
+    assert!(!out.exists());
+}
