@@ -3,26 +3,11 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::{kinseg, write};
+
 use std::path::Path;
-use std::process::Command;
-
-fn kinseg(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
-        .args(args)
-        .output()
-        .expect("run kinseg");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p.display().to_string()
-}
 
 /// A 7×N PSM matrix (rows = joints, columns = time steps) around `q`, the yaw swept by `step_rad`.
 fn psm_matrix(q: [f64; 7], n: usize, step_rad: f64) -> String {

@@ -3,28 +3,12 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::kinseg_env;
+
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
-
-fn kinseg(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_kinseg"));
-    cmd.args(args);
-    for var in [
-        "SLURM_ARRAY_TASK_ID",
-        "SLURM_ARRAY_TASK_MIN",
-        "SLURM_ARRAY_TASK_COUNT",
-        "JOB_COMPLETION_INDEX",
-    ] {
-        cmd.env_remove(var);
-    }
-    cmd.envs(env.iter().copied());
-    let out = cmd.output().expect("run kinseg");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn files(dir: &Path) -> BTreeSet<String> {
     std::fs::read_dir(dir)
@@ -42,13 +26,13 @@ fn render_shards_by_option_and_by_slurm_environment() {
     let d = dir.path();
     let psm1 = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/psm1.txt");
     let out_all = d.join("all").display().to_string();
-    let (code, err) = kinseg(&["render", "--psm1", psm1, "--out", &out_all], &[]);
+    let (code, _, err) = kinseg_env(&["render", "--psm1", psm1, "--out", &out_all], &[]);
     assert_eq!(code, 0, "{err}");
     let all = files(&d.join("all"));
     assert_eq!(all.len(), 60);
     let out = d.join("sharded").display().to_string();
     // Shard 0 of 3 by option; shards 1 and 2 as a Slurm array 1-3 would run them (task ids 2 and 3, min 1).
-    let (code, err) = kinseg(
+    let (code, _, err) = kinseg_env(
         &[
             "render",
             "--psm1",
@@ -70,7 +54,7 @@ fn render_shards_by_option_and_by_slurm_environment() {
             ("SLURM_ARRAY_TASK_MIN", "1"),
             ("SLURM_ARRAY_TASK_COUNT", "3"),
         ];
-        let (code, err) = kinseg(&["render", "--psm1", psm1, "--out", &out], &env);
+        let (code, _, err) = kinseg_env(&["render", "--psm1", psm1, "--out", &out], &env);
         assert_eq!(code, 0, "{err}");
     }
     assert_eq!(files(&d.join("sharded")), all);
@@ -83,14 +67,14 @@ fn render_shards_by_option_and_by_slurm_environment() {
     // Resume: remove two masks; --skip-existing renders only those.
     std::fs::remove_file(d.join("sharded/007.png")).unwrap();
     std::fs::remove_file(d.join("sharded/042.png")).unwrap();
-    let (code, _) = kinseg(
+    let (code, _, _) = kinseg_env(
         &["render", "--psm1", psm1, "--out", &out, "--skip-existing"],
         &[],
     );
     assert_eq!(code, 0);
     assert_eq!(files(&d.join("sharded")), all);
     // Out of range and nonsense environments are errors.
-    let (code, err) = kinseg(
+    let (code, _, err) = kinseg_env(
         &[
             "render",
             "--psm1",
@@ -109,7 +93,7 @@ fn render_shards_by_option_and_by_slurm_environment() {
         err.contains("shard index 3 is out of range for 3 shard(s)"),
         "{err}"
     );
-    let (code, err) = kinseg(
+    let (code, _, err) = kinseg_env(
         &["render", "--psm1", psm1, "--out", &out],
         &[("SLURM_ARRAY_TASK_ID", "x")],
     );
@@ -132,7 +116,7 @@ fn smoke_and_groundtruth_shard_over_sorted_frames() {
     }
     let p = |rel: &str| d.join(rel).display().to_string();
     for k in ["0", "1"] {
-        let (code, err) = kinseg(
+        let (code, _, err) = kinseg_env(
             &[
                 "smoke",
                 "--in",
@@ -148,7 +132,7 @@ fn smoke_and_groundtruth_shard_over_sorted_frames() {
         );
         assert_eq!(code, 0, "{err}");
         let env = [("JOB_COMPLETION_INDEX", k)];
-        let (code, err) = kinseg(
+        let (code, _, err) = kinseg_env(
             &[
                 "groundtruth",
                 "--background",
@@ -167,7 +151,7 @@ fn smoke_and_groundtruth_shard_over_sorted_frames() {
         assert_eq!(files(&d.join("smoke")).len(), expect);
         assert_eq!(files(&d.join("gt")).len(), expect);
     }
-    let (code, _) = kinseg(&["smoke", "--in", &p("in"), "--out", &p("smoke1")], &[]);
+    let (code, _, _) = kinseg_env(&["smoke", "--in", &p("in"), "--out", &p("smoke1")], &[]);
     assert_eq!(code, 0);
     for i in 0..5 {
         let name = format!("{i:03}.png");

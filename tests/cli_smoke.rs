@@ -2,25 +2,11 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
-use std::process::Command;
+mod common;
+
+use common::{kinseg, s};
 
 use image::{Rgb, RgbImage};
-
-fn kinseg(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
-        .args(args)
-        .output()
-        .expect("run kinseg");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
 
 #[test]
 fn same_seed_same_bytes_and_smoke_only_brightens() {
@@ -33,7 +19,7 @@ fn same_seed_same_bytes_and_smoke_only_brightens() {
             .unwrap();
     }
     for out in ["a", "b"] {
-        let (code, err) = kinseg(&[
+        let (code, _, err) = kinseg(&[
             "smoke",
             "--in",
             &s(&d.join("in")),
@@ -44,7 +30,7 @@ fn same_seed_same_bytes_and_smoke_only_brightens() {
         ]);
         assert_eq!(code, 0, "{err}");
     }
-    let (code, _) = kinseg(&[
+    let (code, _, _) = kinseg(&[
         "smoke",
         "--in",
         &s(&d.join("in")),
@@ -78,7 +64,7 @@ fn bad_inputs_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::create_dir(d.join("in")).unwrap();
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "smoke",
         "--in",
         &s(&d.join("in")),
@@ -88,7 +74,7 @@ fn bad_inputs_exit_2() {
     assert_eq!(code, 2);
     assert!(err.contains("no PNG frames found"), "{err}");
     std::fs::write(d.join("in/000.png"), b"nope").unwrap();
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "smoke",
         "--in",
         &s(&d.join("in")),
@@ -98,7 +84,7 @@ fn bad_inputs_exit_2() {
     assert_eq!(code, 2);
     assert!(err.contains("000.png: not a readable PNG image"), "{err}");
     assert!(!d.join("o/000.png").exists());
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "smoke",
         "--in",
         &s(&d.join("in")),
@@ -109,7 +95,7 @@ fn bad_inputs_exit_2() {
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("--alpha 2"), "{err}");
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "smoke",
         "--in",
         &s(&d.join("in")),

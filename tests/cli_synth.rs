@@ -3,30 +3,16 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn kinseg(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
-        .args(args)
-        .output()
-        .expect("run kinseg");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
+use common::{kinseg, s};
 
 #[test]
 fn render_reproduces_the_simulated_masks_of_every_video() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     // 7 frames: the PSM matrices are 7×7, so the layout must be named (as the manifest does).
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "synth",
         "--out",
         &s(&data),
@@ -44,7 +30,7 @@ fn render_reproduces_the_simulated_masks_of_every_video() {
     for video in ["video01", "video02", "video03"] {
         let v = data.join(video);
         let out = dir.path().join(format!("render_{video}"));
-        let (code, err) = kinseg(&[
+        let (code, _, err) = kinseg(&[
             "render",
             "--psm1",
             &s(&v.join("kinematics/psm1.txt")),
@@ -95,12 +81,12 @@ fn bad_options_exit_2() {
     for (extra, expected) in cases {
         let mut args = vec!["synth", "--out", &out];
         args.extend_from_slice(extra);
-        let (code, err) = kinseg(&args);
+        let (code, _, err) = kinseg(&args);
         assert_eq!(code, 2, "{extra:?}: {err}");
         assert!(err.contains(expected), "{extra:?}: {err}");
     }
     std::fs::write(dir.path().join("file"), b"x").unwrap();
-    let (code, err) = kinseg(&[
+    let (code, _, err) = kinseg(&[
         "synth",
         "--out",
         &s(&dir.path().join("file/d")),

@@ -4,24 +4,11 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::{kinseg, s};
+
 use std::path::Path;
-use std::process::Command;
-
-fn kinseg(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_kinseg"))
-        .args(args)
-        .output()
-        .expect("run kinseg");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
 
 fn listing(dir: &Path) -> Vec<(String, u64)> {
     let mut v = Vec::new();

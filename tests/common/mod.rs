@@ -1,0 +1,49 @@
+//! Helpers shared by the binary's integration tests (each `tests/cli_*.rs` is its own test binary and uses a
+//! subset, hence `dead_code` is allowed).
+
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::Command;
+
+/// The scheduler variables that shard batch commands: removed from every test run, so a test suite started
+/// inside a Slurm or Kubernetes job still runs each command whole.
+const SHARD_VARIABLES: [&str; 4] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_COUNT",
+    "JOB_COMPLETION_INDEX",
+];
+
+/// Runs `kinseg args` with extra environment variables: (exit code, stdout, stderr).
+pub fn kinseg_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_kinseg"));
+    cmd.args(args);
+    for var in SHARD_VARIABLES {
+        cmd.env_remove(var);
+    }
+    cmd.envs(env.iter().copied());
+    let out = cmd.output().expect("run kinseg");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs `kinseg args`: (exit code, stdout, stderr).
+pub fn kinseg(args: &[&str]) -> (i32, String, String) {
+    kinseg_env(args, &[])
+}
+
+/// A path as a command-line argument.
+pub fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// Writes `text` to `dir/name` and returns the path as an argument.
+pub fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write test input");
+    p.display().to_string()
+}
