@@ -9,7 +9,6 @@
 //! view, the procedural Large Needle Driver. Without `--ecm` the camera stays where the rig puts it. Frames are
 //! rendered in parallel; the same inputs give byte-identical files.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -179,11 +178,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             !(args.skip_existing && mask_dir.join(format!("{step:0digits$}.png")).is_file())
         })
         .collect();
-    let bar = if std::io::stderr().is_terminal() {
-        crate::cmd::progress::progress_bar(steps.len() as u64, "render")
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = crate::cmd::progress::progress_bar(steps.len() as u64, "render");
     render_steps_par(
         &options,
         &camera,

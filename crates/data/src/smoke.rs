@@ -134,7 +134,7 @@ pub fn fbm_noise(height: usize, width: usize, seed: u64) -> Vec<f32> {
 }
 
 /// One standard normal sample (Box–Muller, the cosine branch).
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
     let u2: f64 = rng.random::<f64>();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
@@ -174,7 +174,11 @@ pub fn frame_seed(seed: u64, name: &str) -> u64 {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    let mut z = seed ^ h;
+    splitmix64(seed ^ h)
+}
+
+/// SplitMix64's output step: a well-mixed 64-bit value from any input (the crate's one seed mixer).
+pub(crate) fn splitmix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

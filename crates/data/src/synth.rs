@@ -26,7 +26,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use image::{GrayImage, RgbImage};
-use kinseg_groundtruth::{write_gray_atomic, write_rgb_atomic, GreenScreen, GreenScreenParams};
+use kinseg_groundtruth::{
+    write_gray_atomic, write_rgb_atomic, FolderJob, GreenScreen, GreenScreenParams,
+};
 use kinseg_kinematics::readers::matrix::{parse_matrix, Layout};
 use kinseg_kinematics::{ArmKind, Psm, Rig};
 use kinseg_render::{
@@ -39,7 +41,7 @@ use rayon::prelude::*;
 
 use crate::error::DataError;
 use crate::manifest::{KinematicsFiles, Manifest, Split, VideoEntry};
-use crate::smoke::fbm_noise;
+use crate::smoke::{fbm_noise, gaussian, splitmix64};
 
 /// The misalignment between the true and the recorded kinematics (standard deviations).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,27 +114,11 @@ impl Default for SynthConfig {
     }
 }
 
-/// Which part of a dataset one run generates (cluster jobs and resumed runs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SynthJob {
-    /// This run's shard (0-based); videos `v` with `v mod num_shards == shard_index` are its.
-    pub shard_index: usize,
-    /// Number of shards (≥ 1).
-    pub num_shards: usize,
-    /// Do not rewrite frames whose three images exist (they are still computed, so `meta.csv` and the
-    /// summary stay exact; the output is byte-identical to an uninterrupted run).
-    pub skip_existing: bool,
-}
-
-impl Default for SynthJob {
-    fn default() -> Self {
-        Self {
-            shard_index: 0,
-            num_shards: 1,
-            skip_existing: false,
-        }
-    }
-}
+/// Which part of a dataset one run generates: groundtruth's [`FolderJob`] with videos as the items (videos `v`
+/// with `v mod num_shards == shard_index` are this run's). `skip_existing` does not rewrite frames whose three
+/// images exist; they are still computed, so `meta.csv` and the summary stay exact and the output is
+/// byte-identical to an uninterrupted run.
+pub type SynthJob = FolderJob;
 
 /// Train / validation / test counts for `n` videos: 8/2/4 for 14, proportional otherwise, with at least one
 /// validation and one test video (and at least one training video).
@@ -226,18 +212,9 @@ impl JointMotion {
     }
 }
 
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
+/// A seed for sub-stream `k` of `seed`.
 fn mix(seed: u64, k: u64) -> u64 {
-    let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    splitmix64(seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
 /// Motions of one PSM: yaw centred in its in-view range, the rest around SPEC §2's values.
@@ -264,8 +241,8 @@ fn psm_motion(rng: &mut ChaCha8Rng, yaw_range: (f64, f64), pitch_centre: f64) ->
 
 /// A random rigid displacement with per-axis standard deviations.
 fn displacement(rng: &mut ChaCha8Rng, translation_m: f64, rotation_rad: f64) -> Isometry3<f64> {
-    let t = Vector3::new(normal(rng), normal(rng), normal(rng)) * translation_m;
-    let r = Vector3::new(normal(rng), normal(rng), normal(rng)) * rotation_rad;
+    let t = Vector3::new(gaussian(rng), gaussian(rng), gaussian(rng)) * translation_m;
+    let r = Vector3::new(gaussian(rng), gaussian(rng), gaussian(rng)) * rotation_rad;
     Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_scaled_axis(r))
 }
 
@@ -319,7 +296,7 @@ fn plan_video(cfg: &SynthConfig, index: usize, split: Split, psm: &Psm) -> Video
     let bias: [[f64; 7]; 2] = [0, 1].map(|_| {
         let mut b = [0.0; 7];
         for (j, v) in b.iter_mut().enumerate().take(6) {
-            *v = normal(&mut rng)
+            *v = gaussian(&mut rng)
                 * if j == 2 {
                     e.insertion_bias_mm * 1e-3
                 } else {
@@ -347,7 +324,7 @@ fn plan_video(cfg: &SynthConfig, index: usize, split: Split, psm: &Psm) -> Video
                 } else {
                     e.encoder_noise_deg.to_radians()
                 };
-                qr[a][j] = qt[a][j] + bias[a][j] + noise * normal(&mut rng);
+                qr[a][j] = qt[a][j] + bias[a][j] + noise * gaussian(&mut rng);
             }
             clamp_to_limits(psm, &mut qr[a]);
         }
@@ -788,7 +765,7 @@ pub fn generate(
         };
         let name = format!("video{:02}", v + 1);
         entries.push(video_entry(&name, split));
-        if v % job.num_shards != job.shard_index {
+        if !job.owns(v) {
             continue;
         }
         let plan = plan_video(cfg, v, split, &psm);
