@@ -37,6 +37,8 @@ enum Command {
     Train(cmd::train::TrainArgs),
     /// Probability PNGs of a checkpoint on a dataset split, at the ground truth's resolution.
     Predict(cmd::predict::PredictArgs),
+    /// The paper's experiment end to end: train each network, test clean and with smoke, write the report.
+    Compare(cmd::compare::CompareArgs),
     /// Median forward and training-step times of a network, as one JSON line.
     Bench(cmd::bench::BenchArgs),
     /// Stage outputs of a torchvision encoder (VGG-11, ResNet-50) on a given input, to check a conversion.
@@ -54,9 +56,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Synth(args) => cmd::synth::run(&args),
         Command::Train(args) => cmd::train::run(&args),
         Command::Predict(args) => cmd::predict::run(&args),
+        Command::Compare(args) => cmd::compare::run(&args),
         Command::Bench(args) => cmd::bench::run(&args),
         Command::Encoder(args) => cmd::encoder::run(&args),
     }
+}
+
+/// The error and its causes joined by ": ", each cause once: library errors that print their `source` in their
+/// own message (`{path}: {source}`) would otherwise repeat it.
+fn error_chain(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 fn main() -> ExitCode {
@@ -72,7 +92,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error_chain(&err));
             ExitCode::from(2)
         }
     }

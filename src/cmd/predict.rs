@@ -1,21 +1,24 @@
 //! `kinseg predict`: runs a trained checkpoint on a dataset split and writes 8-bit probability PNGs
 //! `<video>/<frame>.png` at the ground truth's resolution (the network sees each frame cropped and resized as
 //! in training; the probabilities are resized back bilinearly into the crop, 0 outside it). Optionally adds
-//! seeded fBm smoke first and writes the ground truth in the same layout for `kinseg eval`.
+//! seeded fBm smoke first and writes the ground truth in the same layout for `kinseg eval`. Cluster runs split
+//! the split's frames (in manifest order) with `--shard-index/--num-shards` or the scheduler's array variables;
+//! `--skip-existing` resumes; every file is written atomically, and `kinseg eval` reads the merged folder.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use image::{imageops, GrayImage, Luma};
+use kinseg::experiment::{predict_at_ground_truth, InputSize};
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, Dataset, Preprocess, Split,
+    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, Dataset, FrameRecord, Split,
     DEFAULT_ALPHA,
 };
 use kinseg_groundtruth::write_gray_atomic;
 use kinseg_model::{load_checkpoint, ModelKind, Segmenter};
 
 use super::progress::progress_bar;
+use super::shard::ShardArgs;
 
 /// Arguments of `kinseg predict`.
 #[derive(Debug, Args)]
@@ -47,6 +50,11 @@ pub struct PredictArgs {
     /// Also write the ground truth as `<video>/<frame>.png` here (for `kinseg eval --gt`).
     #[arg(long)]
     gt_out: Option<PathBuf>,
+    /// Keep the outputs of frames already predicted (resume an interrupted or sharded run).
+    #[arg(long)]
+    skip_existing: bool,
+    #[command(flatten)]
+    shard: ShardArgs,
 }
 
 /// Runs `kinseg predict`.
@@ -55,6 +63,9 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     let expect: Option<ModelKind> = args.model.as_deref().map(str::parse).transpose()?;
     if args.batch == 0 {
         bail!("--batch 0: expected at least 1");
+    }
+    if !(0.0..=1.0).contains(&args.alpha) {
+        bail!("--alpha {}: expected a value in [0, 1]", args.alpha);
     }
     let (net, meta) = load_checkpoint(&args.checkpoint, expect)
         .with_context(|| format!("{}: cannot load the checkpoint", args.checkpoint.display()))?;
@@ -65,18 +76,45 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     if total == 0 {
         bail!("{}: no {} frames", args.data.display(), args.split);
     }
-    let bar = progress_bar(total as u64, "predict");
-    for video in videos {
-        let base = Preprocess::for_frame_size(video.frame_size.0, video.frame_size.1);
-        let pre = Preprocess {
-            height: meta.input_height as u32,
-            width: meta.input_width as u32,
-            ..base
-        };
+    // This shard's frames: item k of the split's frames in manifest order (videos, then frames, both sorted),
+    // less those already written when asked to skip them.
+    let shard = args.shard.resolve()?;
+    let input = InputSize::Resized {
+        height: meta.input_height as u32,
+        width: meta.input_width as u32,
+    };
+    let mut mine: Vec<(&kinseg_data::Video, Vec<&FrameRecord>)> = Vec::new();
+    let mut k = 0usize;
+    for video in &videos {
+        let mut recs = Vec::new();
+        for rec in &video.frames {
+            let done = args.skip_existing
+                && args
+                    .out
+                    .join(&video.name)
+                    .join(format!("{}.png", rec.name))
+                    .is_file()
+                && args.gt_out.as_ref().is_none_or(|g| {
+                    g.join(&video.name)
+                        .join(format!("{}.png", rec.name))
+                        .is_file()
+                });
+            if shard.owns(k) && !done {
+                recs.push(rec);
+            }
+            k += 1;
+        }
+        if !recs.is_empty() {
+            mine.push((video, recs));
+        }
+    }
+    let count: usize = mine.iter().map(|(_, r)| r.len()).sum();
+    let bar = progress_bar(count as u64, "predict");
+    for (video, recs) in mine {
         let dir = args.out.join(&video.name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        for chunk in video.frames.chunks(args.batch) {
+        for chunk in recs.chunks(args.batch) {
             let mut frames = Vec::with_capacity(chunk.len());
             let mut sims = Vec::with_capacity(chunk.len());
             let mut gts = Vec::with_capacity(chunk.len());
@@ -85,7 +123,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                 if let Some(seed) = args.smoke {
                     add_smoke(&mut frame, frame_seed(seed, &rec.name), args.alpha)?;
                 }
-                frames.push(pre.frame(&frame)?);
+                frames.push(frame);
                 if net.needs_sim_mask() {
                     let path = rec.simulation.as_ref().with_context(|| {
                         format!(
@@ -93,31 +131,27 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                             rec.name, video.name, meta.model
                         )
                     })?;
-                    sims.push(pre.mask(&read_gray(path)?)?);
+                    sims.push(read_gray(path)?);
                 }
                 gts.push(load_ground_truth(rec)?);
             }
-            let sims_ref = if net.needs_sim_mask() {
-                Some(sims.as_slice())
-            } else {
-                None
-            };
-            let probs = net.predict(&frames, sims_ref)?;
-            for ((rec, p), gt) in chunk.iter().zip(&probs).zip(&gts) {
-                let (gw, gh) = gt.dimensions();
-                let (cx, cy, cw, ch) = match pre.crop {
-                    Some(c) => (c.x, c.y, c.width, c.height),
-                    None => (0, 0, gw, gh),
-                };
-                let small = kinseg_model::train::to_gray(p);
-                let inside = if small.dimensions() == (cw, ch) {
-                    small
-                } else {
-                    imageops::resize(&small, cw, ch, imageops::FilterType::Triangle)
-                };
-                let mut full = GrayImage::from_pixel(gw, gh, Luma([0]));
-                imageops::replace(&mut full, &inside, i64::from(cx), i64::from(cy));
-                write_gray_atomic(&dir.join(format!("{}.png", rec.name)), &full)?;
+            let gt_size = gts[0].dimensions();
+            if let Some(bad) = gts.iter().position(|g| g.dimensions() != gt_size) {
+                bail!(
+                    "video {}: ground truth of frame {} is {}×{}, of frame {} {}×{}",
+                    video.name,
+                    chunk[bad].name,
+                    gts[bad].width(),
+                    gts[bad].height(),
+                    chunk[0].name,
+                    gt_size.0,
+                    gt_size.1
+                );
+            }
+            let sims_ref = net.needs_sim_mask().then_some(sims.as_slice());
+            let probs = predict_at_ground_truth(&net, input, &frames, sims_ref, gt_size)?;
+            for ((rec, full), gt) in chunk.iter().zip(&probs).zip(&gts) {
+                write_gray_atomic(&dir.join(format!("{}.png", rec.name)), full)?;
                 if let Some(g) = &args.gt_out {
                     let gdir = g.join(&video.name);
                     std::fs::create_dir_all(&gdir)
@@ -129,6 +163,9 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         }
     }
     bar.finish_and_clear();
-    eprintln!("wrote {total} probability maps to {}", args.out.display());
+    eprintln!(
+        "wrote {count} of {total} probability maps to {}",
+        args.out.display()
+    );
     Ok(())
 }

@@ -150,6 +150,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             None => "the default rig does not place every recorded arm".to_string(),
         })?;
 
+    let shard = args.shard.resolve()?;
+
     // Output folders.
     let mask_dir = args.out.clone();
     let parts_dir = args.out.join("parts");
@@ -171,7 +173,6 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     };
 
     // This shard's steps, less those already rendered when asked to skip them.
-    let shard = args.shard.resolve()?;
     let steps: Vec<usize> = shard
         .items(num_steps)
         .filter(|&step| {

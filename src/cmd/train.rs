@@ -94,6 +94,20 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     kinseg_model::check_size(h, w)?;
     kinseg_model::Width::new(args.width)?;
     let loss = parse_loss(&args.loss, args.loss_weight)?;
+    if args.epochs == 0 {
+        bail!("--epochs 0: expected at least 1");
+    }
+    if !(args.lr.is_finite() && args.lr > 0.0) {
+        bail!(
+            "--lr {}: expected a positive, finite learning rate",
+            args.lr
+        );
+    }
+    if let Some(m) = args.max_minutes {
+        if !(m.is_finite() && m >= 0.0) {
+            bail!("--max-minutes {m}: expected a non-negative, finite number of minutes");
+        }
+    }
     let cfg = TrainConfig {
         model,
         width: args.width,
@@ -108,6 +122,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         threshold: 0.3,
         seed: args.seed,
     };
+    // Before reading any frame: a batch that cannot fit in memory is refused now, not by an abort later.
+    kinseg_model::check_memory(&cfg)?;
     let ds = Dataset::open(&args.data)
         .with_context(|| format!("{}: cannot open the dataset", args.data.display()))?;
     let need_sim = model.needs_sim_mask();

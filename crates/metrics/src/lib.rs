@@ -19,6 +19,7 @@ pub mod confusion;
 pub mod error;
 pub mod eval;
 pub mod io;
+pub mod lines;
 pub mod metric;
 pub mod overlay;
 pub mod plot;
@@ -31,6 +32,7 @@ pub use confusion::{Confusion, Threshold};
 pub use error::{MetricsError, PairProblem, Result};
 pub use eval::{evaluate_dirs, EvalMetric, Evaluation, FrameEval, IouDice};
 pub use io::{natural_cmp, write_atomic};
+pub use lines::{line_plot_image, line_plot_svg, write_line_plot, Curve, LinePlotOptions};
 pub use metric::{standard_metrics, Dice, Iou, Metric, Precision, Recall};
 pub use overlay::{mask_outline, overlay, write_overlay, OverlayLayer, OverlayOptions};
 pub use plot::{

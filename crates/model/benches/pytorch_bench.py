@@ -16,6 +16,16 @@ median ms; candle 0.11.1 via `cargo run --release -p kinseg-model --example benc
 | ternausnet11 | 4684 | 1824 | 20857 | 5732 |
 | rasnet | 2366 | 823 | 11701 | 2542 |
 | dual | 4195 | 1846 | 22282 | 5915 |
+
+With kinseg's CPU kernels (crates/model/src/ops: im2col/col2im + gemm custom ops, fused batch norm; 2026-12-13,
+the 2-core AVX2 EPYC development machine, 256x320, batch 2, width 1.0, load average ≈ 2 from other work;
+kinseg 1 warm-up + 5 runs, "candle alone" = `KINSEG_CANDLE_KERNELS=1` with 1 + 3; PyTorch 1 + 5, 2 threads):
+
+| model | candle alone fwd / train | kinseg fwd / train | PyTorch fwd / train | ratio fwd / train |
+|---|---|---|---|---|
+| ternausnet11 | 4946 / 21248 | 1914 / 6377 | 1790 / 5771 | 1.07 / 1.10 |
+| rasnet | 2341 / 11716 | 756 / 3128 | 810 / 2550 | 0.93 / 1.23 |
+| dual | 4288 / 22922 | 1792 / 7547 | 1835 / 5929 | 0.98 / 1.27 |
 """
 import argparse
 import json

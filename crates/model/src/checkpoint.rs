@@ -51,15 +51,45 @@ pub fn sidecar_path(weights: &Path) -> PathBuf {
 
 /// Writes `net`'s weights to `path` and `meta` to its sidecar, each atomically.
 pub fn save_checkpoint(net: &Network, meta: &CheckpointMeta, path: &Path) -> Result<()> {
+    save_checkpoint_with(net, meta, &[], path)
+}
+
+/// As [`save_checkpoint`], with `extra` tensors (keys under [`crate::optim::OPTIM_PREFIX`]: the training
+/// state of a `last` checkpoint) in the same weights file, so that weights and state change in one rename.
+pub fn save_checkpoint_with(
+    net: &Network,
+    meta: &CheckpointMeta,
+    extra: &[(String, Tensor)],
+    path: &Path,
+) -> Result<()> {
     let tmp = path.with_extension(format!("safetensors.tmp-{}", std::process::id()));
-    let io = |source| ModelError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    net.varmap().save(&tmp).inspect_err(|_| {
+    let fail = |e: &dyn std::fmt::Display| {
         let _ = std::fs::remove_file(&tmp);
-    })?;
-    std::fs::rename(&tmp, path).map_err(io)?;
+        ModelError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(format!("cannot write the checkpoint: {e}")),
+        }
+    };
+    let mut map: HashMap<String, Tensor> = net
+        .sorted_vars()?
+        .into_iter()
+        .map(|(k, v)| (k, v.as_tensor().clone()))
+        .collect();
+    for (k, t) in extra {
+        if !k.starts_with(crate::optim::OPTIM_PREFIX) || map.contains_key(k) {
+            return Err(ModelError::Input(format!(
+                "checkpoint state key {k:?} is not under {:?}",
+                crate::optim::OPTIM_PREFIX
+            )));
+        }
+        map.insert(k.clone(), t.clone());
+    }
+    candle_core::safetensors::save(&map, &tmp).map_err(|e| fail(&e))?;
+    // Flush to disk before the rename: after a crash the name points at complete data or the old file.
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| fail(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| fail(&e))?;
     let json = serde_json::to_vec_pretty(meta)
         .map_err(|e| ModelError::Input(format!("checkpoint metadata: {e}")))?;
     kinseg_metrics::write_atomic(&sidecar_path(path), &json)?;
@@ -104,11 +134,29 @@ pub fn load_checkpoint(
             });
         }
     }
+    let (net, meta, _) = load_checkpoint_with_state(path, meta)?;
+    Ok((net, meta))
+}
+
+/// Loads the network `meta` describes from `path`, returning the file's other tensors (training state under
+/// [`crate::optim::OPTIM_PREFIX`]) too.
+pub fn load_checkpoint_with_state(
+    path: &Path,
+    meta: CheckpointMeta,
+) -> Result<(Network, CheckpointMeta, HashMap<String, Tensor>)> {
     let width = Width::new(meta.width)?;
     let net = Network::new(meta.model, width, 0)?;
-    let tensors = read_safetensors(path, net.device())?;
+    let mut tensors = read_safetensors(path, net.device())?;
+    let state: HashMap<String, Tensor> = tensors
+        .keys()
+        .filter(|k| k.starts_with(crate::optim::OPTIM_PREFIX))
+        .cloned()
+        .collect::<Vec<_>>()
+        .into_iter()
+        .filter_map(|k| tensors.remove(&k).map(|t| (k, t)))
+        .collect();
     set_all(&net, &tensors, path)?;
-    Ok((net, meta))
+    Ok((net, meta, state))
 }
 
 /// Reads every tensor of a safetensors file; a truncated or corrupt file is [`ModelError::BadFile`].

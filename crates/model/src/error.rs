@@ -66,6 +66,24 @@ pub enum ModelError {
         /// Cause.
         source: std::io::Error,
     },
+    /// A training step that would not fit in the available memory (estimated before starting).
+    #[error("batch {batch} at {height}×{width} needs about {needed_gib:.1} GiB for a {model} training step at width {multiplier}, but only {available_gib:.1} GiB of memory is available; lower --batch, --size or --width")]
+    OutOfMemory {
+        /// Estimated need (GiB).
+        needed_gib: f64,
+        /// Available (GiB).
+        available_gib: f64,
+        /// Batch size.
+        batch: usize,
+        /// Input height (px).
+        height: usize,
+        /// Input width (px).
+        width: usize,
+        /// Network.
+        model: crate::net::ModelKind,
+        /// Width multiplier.
+        multiplier: f64,
+    },
     /// Dataset reading or preprocessing failed.
     #[error(transparent)]
     Data(#[from] kinseg_data::DataError),

@@ -233,10 +233,17 @@ pub fn run_encoder_files(
         .collect();
     let map: HashMap<String, Tensor> = stages.into_iter().collect();
     let tmp = out.with_extension(format!("safetensors.tmp-{}", std::process::id()));
-    candle_core::safetensors::save(&map, &tmp)?;
-    std::fs::rename(&tmp, out).map_err(|source| ModelError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
+    let fail = |e: &dyn std::fmt::Display| {
+        let _ = std::fs::remove_file(&tmp);
+        ModelError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other(format!("cannot write: {e}")),
+        }
+    };
+    candle_core::safetensors::save(&map, &tmp).map_err(|e| fail(&e))?;
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| fail(&e))?;
+    std::fs::rename(&tmp, out).map_err(|e| fail(&e))?;
     Ok(shapes)
 }

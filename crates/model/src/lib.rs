@@ -4,6 +4,11 @@
 //!
 //! With the `cuda` feature (off by default; needs the CUDA toolkit at build time) candle is built with CUDA
 //! and [`Network::new`] builds on the first GPU when one is present ([`default_device`]).
+//!
+//! On the CPU every convolution, transposed convolution, batch norm and max-pool runs through the custom
+//! candle ops of [`ops`] (im2col / col2im + `gemm`, fused bias / batch norm / residual / ReLU, deterministic,
+//! with their own backward); on a GPU the same layers ([`layers::Conv`], [`layers::BatchNorm2d`]) use
+//! candle's own kernels. `KINSEG_CANDLE_KERNELS=1` selects candle's kernels on the CPU too (comparisons).
 
 pub mod bench;
 pub mod checkpoint;
@@ -13,6 +18,8 @@ pub mod import;
 pub mod layers;
 pub mod loss;
 pub mod net;
+pub mod ops;
+pub mod optim;
 pub mod rasnet;
 pub mod resnet;
 pub mod segmenter;
@@ -28,6 +35,6 @@ pub use loss::LossKind;
 pub use net::{default_device, frames_to_tensor, masks_to_tensor, ModelKind, Network};
 pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
 pub use train::{
-    load_split, train, train_with, validate, EncoderInit, Sample, TrainConfig, TrainEvent,
-    TrainSummary,
+    available_memory_bytes, check_memory, estimate_training_bytes, load_split, train, train_with,
+    validate, EncoderInit, Sample, TrainConfig, TrainEvent, TrainSummary,
 };

@@ -26,12 +26,12 @@
 //! In training mode the attention's batch norm sees N×C×1×1 features: it needs a batch of at least 2.
 
 use candle_core::{Module, ModuleT, Tensor};
-use candle_nn::{BatchNorm, Conv2d, ConvTranspose2d, VarBuilder};
+use candle_nn::VarBuilder;
 
 use crate::error::Result;
 use crate::layers::{
     batch_norm, check_size, conv2d, conv_transpose2d, global_avg_pool, softmax_channels,
-    ConvBnRelu, Width,
+    BatchNorm2d, Conv, ConvBnRelu, Width,
 };
 use crate::resnet::ResNet50Encoder;
 
@@ -39,8 +39,8 @@ use crate::resnet::ResNet50Encoder;
 #[derive(Debug, Clone)]
 pub(crate) struct Dec {
     conv1: ConvBnRelu,
-    deconv: ConvTranspose2d,
-    bn2: BatchNorm,
+    deconv: Conv,
+    bn2: BatchNorm2d,
     conv3: ConvBnRelu,
 }
 
@@ -59,8 +59,7 @@ impl Dec {
         let h = self.conv1.forward_t(x, train)?;
         let h = self
             .bn2
-            .forward_t(&self.deconv.forward(&h)?, train)?
-            .relu()?;
+            .forward_fused(&self.deconv.forward(&h)?, None, true, train)?;
         self.conv3.forward_t(&h, train)
     }
 }
@@ -68,9 +67,9 @@ impl Dec {
 /// Attention fusion module. Keys `conv.*`, `bn.*`, and `proj.*` when the low input is projected.
 #[derive(Debug, Clone)]
 pub(crate) struct Afm {
-    conv: Conv2d,
-    bn: BatchNorm,
-    proj: Option<Conv2d>,
+    conv: Conv,
+    bn: BatchNorm2d,
+    proj: Option<Conv>,
 }
 
 impl Afm {
@@ -112,9 +111,9 @@ pub(crate) struct RasDecoder {
     dec2: Dec,
     afm1: Afm,
     dec1: Dec,
-    final_deconv: ConvTranspose2d,
-    final_conv1: Conv2d,
-    final_conv2: Conv2d,
+    final_deconv: Conv,
+    final_conv1: Conv,
+    final_conv2: Conv,
 }
 
 impl RasDecoder {
@@ -153,8 +152,8 @@ impl RasDecoder {
         let d2 = self.dec2.forward_t(&a2, train)?;
         let a1 = self.afm1.forward_t(&d2, skips[2], train)?;
         let d1 = self.dec1.forward_t(&a1, train)?;
-        let h = self.final_deconv.forward(&d1)?.relu()?;
-        let h = self.final_conv1.forward(&h)?.relu()?;
+        let h = self.final_deconv.forward_relu(&d1)?;
+        let h = self.final_conv1.forward_relu(&h)?;
         Ok(self.final_conv2.forward(&h)?)
     }
 }

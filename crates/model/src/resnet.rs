@@ -18,10 +18,10 @@
 //! | layer4 (3, 512, /2) | N×2048×H/32×W/32 (8×10) |
 
 use candle_core::{Module, ModuleT, Tensor};
-use candle_nn::{BatchNorm, Conv2d, VarBuilder};
+use candle_nn::VarBuilder;
 
 use crate::error::Result;
-use crate::layers::{batch_norm, conv2d, max_pool3x3s2p1, Width};
+use crate::layers::{batch_norm, conv2d, max_pool3x3s2p1, BatchNorm2d, Conv, Width};
 
 /// (blocks, planes, stride) of layer1 … layer4.
 pub const RESNET50_LAYERS: [(usize, usize, usize); 4] =
@@ -32,13 +32,13 @@ const EXPANSION: usize = 4;
 
 #[derive(Debug, Clone)]
 struct Bottleneck {
-    conv1: Conv2d,
-    bn1: BatchNorm,
-    conv2: Conv2d,
-    bn2: BatchNorm,
-    conv3: Conv2d,
-    bn3: BatchNorm,
-    downsample: Option<(Conv2d, BatchNorm)>,
+    conv1: Conv,
+    bn1: BatchNorm2d,
+    conv2: Conv,
+    bn2: BatchNorm2d,
+    conv3: Conv,
+    bn3: BatchNorm2d,
+    downsample: Option<(Conv, BatchNorm2d)>,
 }
 
 impl Bottleneck {
@@ -63,17 +63,20 @@ impl Bottleneck {
     }
 
     fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        let h = self.bn1.forward_t(&self.conv1.forward(x)?, train)?.relu()?;
+        let h = self
+            .bn1
+            .forward_fused(&self.conv1.forward(x)?, None, true, train)?;
         let h = self
             .bn2
-            .forward_t(&self.conv2.forward(&h)?, train)?
-            .relu()?;
-        let h = self.bn3.forward_t(&self.conv3.forward(&h)?, train)?;
+            .forward_fused(&self.conv2.forward(&h)?, None, true, train)?;
         let identity = match &self.downsample {
             Some((conv, bn)) => bn.forward_t(&conv.forward(x)?, train)?,
             None => x.clone(),
         };
-        Ok((h + identity)?.relu()?)
+        // bn3, the residual addition and the ReLU in one pass.
+        Ok(self
+            .bn3
+            .forward_fused(&self.conv3.forward(&h)?, Some(&identity), true, train)?)
     }
 }
 
@@ -89,8 +92,8 @@ pub struct ResNetFeatures {
 /// The ResNet-50 encoder.
 #[derive(Debug, Clone)]
 pub struct ResNet50Encoder {
-    conv1: Conv2d,
-    bn1: BatchNorm,
+    conv1: Conv,
+    bn1: BatchNorm2d,
     layers: Vec<Vec<Bottleneck>>,
     /// Channels of the stem.
     pub stem_channels: usize,
@@ -134,7 +137,9 @@ impl ResNet50Encoder {
 
     /// The stem and layer1 … layer4 outputs; `train` selects batch statistics (and updates the running ones).
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Result<ResNetFeatures> {
-        let stem = self.bn1.forward_t(&self.conv1.forward(x)?, train)?.relu()?;
+        let stem = self
+            .bn1
+            .forward_fused(&self.conv1.forward(x)?, None, true, train)?;
         let mut h = max_pool3x3s2p1(&stem)?;
         let mut outs = Vec::with_capacity(4);
         for layer in &self.layers {

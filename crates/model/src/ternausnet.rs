@@ -29,10 +29,10 @@
 //! | logits = conv1×1(32, 1) | N×1×H×W |
 
 use candle_core::{Module, Tensor};
-use candle_nn::{Conv2d, ConvTranspose2d, VarBuilder};
+use candle_nn::VarBuilder;
 
 use crate::error::Result;
-use crate::layers::{check_size, conv2d, conv_transpose2d, max_pool2x2, Width};
+use crate::layers::{check_size, conv2d, conv_transpose2d, max_pool2x2, Conv, Width};
 
 /// torchvision VGG-11 `features` indices of the convolutions TernausNet uses, with published (in, out).
 pub const VGG11_CONVS: [(usize, usize, usize); 8] = [
@@ -53,7 +53,7 @@ const STAGES: [&[usize]; 5] = [&[0], &[1], &[2, 3], &[4, 5], &[6, 7]];
 /// The VGG-11 encoder of TernausNet (eval and train are the same: no batch norm, no dropout).
 #[derive(Debug, Clone)]
 pub struct Vgg11Encoder {
-    convs: Vec<Conv2d>,
+    convs: Vec<Conv>,
     /// Output channels of each stage.
     pub stage_channels: [usize; 5],
 }
@@ -90,7 +90,7 @@ impl Vgg11Encoder {
                 h = max_pool2x2(&h)?;
             }
             for &i in convs.iter() {
-                h = self.convs[i].forward(&h)?.relu()?;
+                h = self.convs[i].forward_relu(&h)?;
             }
             outs.push(h.clone());
         }
@@ -101,8 +101,8 @@ impl Vgg11Encoder {
 /// TernausNet's `DecoderBlock`: conv3×3 + ReLU → ConvTranspose(k4, s2, p1) + ReLU (keys `conv.*`, `deconv.*`).
 #[derive(Debug, Clone)]
 struct DecoderBlock {
-    conv: Conv2d,
-    deconv: ConvTranspose2d,
+    conv: Conv,
+    deconv: Conv,
 }
 
 impl DecoderBlock {
@@ -114,10 +114,7 @@ impl DecoderBlock {
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        Ok(self
-            .deconv
-            .forward(&self.conv.forward(x)?.relu()?)?
-            .relu()?)
+        Ok(self.deconv.forward_relu(&self.conv.forward_relu(x)?)?)
     }
 }
 
@@ -130,8 +127,8 @@ pub struct TernausNet11 {
     dec4: DecoderBlock,
     dec3: DecoderBlock,
     dec2: DecoderBlock,
-    dec1: Conv2d,
-    last: Conv2d,
+    dec1: Conv,
+    last: Conv,
 }
 
 impl TernausNet11 {
@@ -175,7 +172,7 @@ impl TernausNet11 {
         let d4 = self.dec4.forward(&Tensor::cat(&[&d5, &e[3]], 1)?)?;
         let d3 = self.dec3.forward(&Tensor::cat(&[&d4, &e[2]], 1)?)?;
         let d2 = self.dec2.forward(&Tensor::cat(&[&d3, &e[1]], 1)?)?;
-        let d1 = self.dec1.forward(&Tensor::cat(&[&d2, &e[0]], 1)?)?.relu()?;
+        let d1 = self.dec1.forward_relu(&Tensor::cat(&[&d2, &e[0]], 1)?)?;
         Ok(self.last.forward(&d1)?)
     }
 }

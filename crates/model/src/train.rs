@@ -3,13 +3,16 @@
 //! a checkpoint, `last` kept for `--resume`, a time budget, all randomness from one seed.
 //!
 //! Files in the output folder: `best.safetensors` + `best.json` (highest validation IoU so far) and
-//! `last.safetensors` + `last.json` (end of the latest epoch). Resuming restarts Adam's moment estimates
-//! (they are not stored); weights, epoch count, best IoU and the data order's random stream continue.
+//! `last.safetensors` + `last.json` (end of the latest epoch). `last.safetensors` also holds the training
+//! state under `optim.` keys (Adam's moments and step count, the epoch, the best IoU so far; see
+//! [`crate::optim`]), so a resumed run continues exactly: each epoch draws its data order and flips from its
+//! own seeded stream, and a run killed mid-epoch and resumed ends with the weights of an uninterrupted run.
+//! Before starting, the memory a training step needs is estimated ([`estimate_training_bytes`]) and a batch
+//! that cannot fit in the available memory is refused with a clear error instead of an allocation abort.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use image::{imageops, GrayImage, RgbImage};
 use kinseg_data::{load_ground_truth, read_gray, read_rgb, Dataset, Preprocess, Split};
 use kinseg_metrics::{Confusion, Threshold};
@@ -17,11 +20,15 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::checkpoint::{load_checkpoint, save_checkpoint, CheckpointMeta, CHECKPOINT_FORMAT};
+use crate::checkpoint::{
+    load_checkpoint_with_state, read_meta, save_checkpoint, save_checkpoint_with, CheckpointMeta,
+    CHECKPOINT_FORMAT,
+};
 use crate::error::{ModelError, Result};
 use crate::layers::{check_size, Width};
 use crate::loss::{loss, LossKind};
 use crate::net::{frames_to_tensor, masks_to_tensor, ModelKind, Network};
+use crate::optim::{Adam, AdamParams, TrainState};
 use crate::segmenter::{ProbabilityMap, Segmenter};
 
 /// One preprocessed training or validation sample.
@@ -235,9 +242,33 @@ pub fn train_with(
             ));
         }
     }
+    if !(cfg.lr.is_finite() && cfg.lr > 0.0) {
+        return Err(ModelError::Input(format!(
+            "learning rate {}: expected a positive, finite number",
+            cfg.lr
+        )));
+    }
+    check_memory(cfg)?;
+    let mut resumed_state = None;
     let (net, start_epoch, mut best_iou) = if resume {
         let path = last_path(out_dir);
-        let (net, meta) = load_checkpoint(&path, Some(cfg.model))?;
+        if !path.is_file() {
+            return Err(ModelError::Io {
+                path,
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "nothing to resume: no `last` checkpoint here (start without --resume)",
+                ),
+            });
+        }
+        let meta = read_meta(&path)?;
+        if meta.model != cfg.model {
+            return Err(ModelError::Checkpoint {
+                path,
+                reason: format!("is a {} checkpoint, not {}", meta.model, cfg.model),
+            });
+        }
+        let (net, meta, state) = load_checkpoint_with_state(&path, meta)?;
         if (meta.width - cfg.width).abs() > 1e-12
             || meta.input_height != cfg.input_height
             || meta.input_width != cfg.input_width
@@ -255,7 +286,11 @@ pub fn train_with(
                 ),
             });
         }
-        (net, meta.epoch + 1, meta.best_val_iou)
+        // The weights file holds the state it was saved with; the sidecar may be one epoch behind when a run
+        // was killed between the two renames.
+        let train_state = TrainState::from_tensors(&state, &path)?;
+        resumed_state = Some((state, path));
+        (net, train_state.epoch + 1, train_state.best_val_iou)
     } else {
         let net = Network::new(cfg.model, width, cfg.seed)?;
         if let Some(init) = init {
@@ -267,16 +302,21 @@ pub fn train_with(
         })?;
         (net, 0, f64::NEG_INFINITY)
     };
-    let mut opt = AdamW::new(
-        net.trainable_vars()?,
-        ParamsAdamW {
+    let trainable: Vec<(String, candle_core::Var)> = net
+        .sorted_vars()?
+        .into_iter()
+        .filter(|(k, _)| !k.ends_with(".running_mean") && !k.ends_with(".running_var"))
+        .collect();
+    let mut opt = Adam::new(
+        trainable,
+        AdamParams {
             lr: cfg.lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            weight_decay: 0.0,
+            ..AdamParams::default()
         },
     )?;
+    if let Some((state, path)) = &resumed_state {
+        opt.restore(state, path)?;
+    }
     let threshold = Threshold::new(cfg.threshold)?;
     let started = Instant::now();
     let mut stopped_by_time = false;
@@ -324,8 +364,16 @@ pub fn train_with(
             };
             let logits = net.forward_t(&x, sim.as_ref(), true)?;
             let l = loss(cfg.loss, &logits, &g)?;
-            opt.backward_step(&l)?;
             let lv = f64::from(l.to_scalar::<f32>()?);
+            if !lv.is_finite() {
+                return Err(ModelError::Input(format!(
+                    "training diverged: the loss is {lv} at epoch {} step {} (learning rate {}); nothing saved for this epoch, `last` holds the previous one",
+                    epoch + 1,
+                    i + 1,
+                    cfg.lr
+                )));
+            }
+            opt.backward_step(&l)?;
             loss_sum += lv;
             let iou = batch_iou(&logits, &g, cfg.threshold)?;
             progress(TrainEvent::Step {
@@ -361,7 +409,15 @@ pub fn train_with(
         if improved {
             save_checkpoint(&net, &meta, &best_path(out_dir))?;
         }
-        save_checkpoint(&net, &meta, &last_path(out_dir))?;
+        let mut state = opt.state_tensors()?;
+        state.extend(
+            TrainState {
+                epoch,
+                best_val_iou: best_iou,
+            }
+            .to_tensors()?,
+        );
+        save_checkpoint_with(&net, &meta, &state, &last_path(out_dir))?;
         epochs_done = epoch + 1;
         progress(TrainEvent::Epoch {
             epoch,
@@ -440,4 +496,84 @@ fn flip<P: image::Pixel + 'static>(
         imageops::flip_vertical_in_place(&mut out);
     }
     out
+}
+
+/// Bytes of activation memory per input pixel and sample of one training step at width 1.0 (forward
+/// activations kept for the backward pass, their gradients, candle's intermediate copies): the slope of the
+/// peak resident memory of `kinseg bench --train --size 128x128 --width 0.25` between batches 2 and 8 (848,
+/// 1 080 and 1 447 B/px for TernausNet-11, RASNet and dual on the CPU), scaled to width 1 and rounded down. An
+/// estimate meant to catch batch sizes that clearly cannot fit, not to pack memory tightly.
+fn activation_bytes_per_pixel(model: ModelKind) -> f64 {
+    match model {
+        ModelKind::Ternausnet11 => 3_200.0,
+        ModelKind::Rasnet => 4_000.0,
+        ModelKind::Dual => 5_500.0,
+    }
+}
+
+/// Estimated peak memory (bytes) of one training step of `cfg`: activations (∝ batch · H · W · width) plus
+/// the weights, their gradients and Adam's two moments.
+pub fn estimate_training_bytes(cfg: &TrainConfig) -> Result<f64> {
+    let width = Width::new(cfg.width)?;
+    let params = Network::new(cfg.model, width, 0)?.num_parameters() as f64;
+    let pixels = cfg.batch as f64 * cfg.input_height as f64 * cfg.input_width as f64;
+    Ok(pixels * activation_bytes_per_pixel(cfg.model) * cfg.width.max(0.125) + params * 4.0 * 4.0)
+}
+
+/// The memory available to this process (bytes): `MemAvailable` of `/proc/meminfo`, lowered by a cgroup
+/// (v2) memory limit when one is set; `None` where neither can be read.
+pub fn available_memory_bytes() -> Option<f64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kib: f64 = meminfo
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    let mut avail = kib * 1024.0;
+    if let Ok(max) = std::fs::read_to_string("/sys/fs/cgroup/memory.max") {
+        if let Ok(limit) = max.trim().parse::<f64>() {
+            let used = std::fs::read_to_string("/sys/fs/cgroup/memory.current")
+                .ok()
+                .and_then(|c| c.trim().parse::<f64>().ok())
+                .unwrap_or(0.0);
+            avail = avail.min((limit - used).max(0.0));
+        }
+    }
+    Some(avail)
+}
+
+/// Refuses a configuration whose training step would not fit in the available memory (on the CPU; a GPU's
+/// memory is not checked here), with the estimate, what is available and what to change. The environment
+/// variable `KINSEG_MEMORY_BYTES` overrides the available memory (for tests and batch schedulers).
+pub fn check_memory(cfg: &TrainConfig) -> Result<()> {
+    if !matches!(crate::net::default_device(), candle_core::Device::Cpu) {
+        return Ok(());
+    }
+    let available = match std::env::var("KINSEG_MEMORY_BYTES") {
+        Ok(v) => Some(v.trim().parse::<f64>().map_err(|_| {
+            ModelError::Input(format!(
+                "KINSEG_MEMORY_BYTES={v:?}: expected a number of bytes"
+            ))
+        })?),
+        Err(_) => available_memory_bytes(),
+    };
+    let Some(available) = available else {
+        return Ok(());
+    };
+    let needed = estimate_training_bytes(cfg)?;
+    if needed > available {
+        return Err(ModelError::OutOfMemory {
+            needed_gib: needed / f64::from(1u32 << 30),
+            available_gib: available / f64::from(1u32 << 30),
+            batch: cfg.batch,
+            height: cfg.input_height,
+            width: cfg.input_width,
+            model: cfg.model,
+            multiplier: cfg.width,
+        });
+    }
+    Ok(())
 }

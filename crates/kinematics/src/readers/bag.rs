@@ -45,8 +45,9 @@
 //! does not decode or has the wrong number of joints (topic and 1-based message index), a NaN or infinite joint
 //! value (topic, message index and `position[i]`; flagged here because interpolation would spread it to its
 //! neighbours), topics that do not overlap in time. Nothing panics on any input; a damaged index is bypassed by
-//! finding the connections in the chunks. One limit is `rosbag`'s: it reserves a compressed chunk's declared size
-//! (up to 4 GiB) before decompressing it.
+//! finding the connections in the chunks. `rosbag` reserves a compressed chunk's declared size (up to 4 GiB)
+//! before decompressing it, so every chunk's declared size is checked first ([`MAX_CHUNK_BYTES`]): a corrupt
+//! header is an error, not a 4 GiB allocation.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::Read;
@@ -64,6 +65,10 @@ pub const PAPER_PERIOD_S: f64 = 0.15;
 
 /// The largest time grid [`read_bag`] builds (a guard against a tiny period over a long recording).
 pub const MAX_GRID_STEPS: usize = 10_000_000;
+
+/// The largest declared (uncompressed) chunk size read: ROS writes chunks of about 768 KiB (its default chunk
+/// threshold) plus one message, so anything near this is a corrupt header.
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
 /// The ROS1 type name the joint topics must carry.
 pub const JOINT_STATE_TYPE: &str = "sensor_msgs/JointState";
@@ -488,7 +493,78 @@ fn check_bag_header(path: &Path, file: &str) -> Result<()> {
             ),
         ));
     }
-    Ok(())
+    check_chunk_sizes(path, file, start_pos, len)
+}
+
+/// Walks the records after the file header (reading only their headers) and refuses a chunk whose declared
+/// uncompressed size is above [`MAX_CHUNK_BYTES`], or above its stored size when it is not compressed, before
+/// `rosbag` reserves that much. Stops quietly at the first record that does not fit in the file: what is wrong
+/// there is `rosbag`'s to report.
+fn check_chunk_sizes(path: &Path, file: &str, start_pos: u64, len: u64) -> Result<()> {
+    use std::io::{Seek, SeekFrom};
+    let mut f = std::fs::File::open(path).map_err(|e| KinematicsError::io(path, e))?;
+    let mut pos = start_pos;
+    let mut word = [0u8; 4];
+    let mut header = Vec::new();
+    loop {
+        let Some(header_start) = pos.checked_add(4).filter(|&p| p <= len) else {
+            return Ok(());
+        };
+        f.seek(SeekFrom::Start(pos))
+            .and_then(|_| f.read_exact(&mut word))
+            .map_err(|e| KinematicsError::io(path, e))?;
+        let header_len = u64::from(u32::from_le_bytes(word));
+        let Some(data_len_at) = header_start.checked_add(header_len) else {
+            return Ok(());
+        };
+        if data_len_at.saturating_add(4) > len || header_len > 1 << 20 {
+            return Ok(());
+        }
+        header.resize(header_len as usize, 0);
+        f.read_exact(&mut header)
+            .and_then(|_| f.read_exact(&mut word))
+            .map_err(|e| KinematicsError::io(path, e))?;
+        let data_len = u64::from(u32::from_le_bytes(word));
+        let (mut op, mut size, mut compression) = (None, None, None);
+        let mut rest = header.as_slice();
+        while rest.len() >= 4 {
+            let n = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
+            let Some(field) = rest.get(4..4usize.saturating_add(n)) else {
+                break;
+            };
+            if let Some(v) = field.strip_prefix(b"op=".as_slice()) {
+                op = v.first().copied();
+            } else if let Some(v) = field.strip_prefix(b"size=".as_slice()) {
+                size = <[u8; 4]>::try_from(v).ok().map(u32::from_le_bytes);
+            } else if let Some(v) = field.strip_prefix(b"compression=".as_slice()) {
+                compression = Some(v);
+            }
+            rest = rest.get(4 + n..).unwrap_or_default();
+        }
+        if op == Some(0x05) {
+            if let Some(size) = size.map(u64::from) {
+                let limit = if compression == Some(b"none".as_slice()) {
+                    data_len
+                } else {
+                    MAX_CHUNK_BYTES
+                };
+                if size > limit {
+                    return Err(KinematicsError::parse(
+                        file,
+                        format!(
+                            "corrupt bag: the chunk at byte {pos} declares {size} bytes uncompressed \
+                             ({} stored{}); at most {limit} are read",
+                            data_len,
+                            compression
+                                .map(|c| format!(", {}", String::from_utf8_lossy(c)))
+                                .unwrap_or_default()
+                        ),
+                    ));
+                }
+            }
+        }
+        pos = data_len_at + 4 + data_len;
+    }
 }
 
 /// A connection: which topic and message type.

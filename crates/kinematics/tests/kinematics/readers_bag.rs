@@ -447,3 +447,16 @@ fn joint_state_decoding() {
     huge.extend(u32::MAX.to_le_bytes());
     assert!(decode_joint_state(&huge, "h").is_err());
 }
+
+/// Fuzz regression (`fuzz/fuzz_targets/bag.rs`): a chunk that declares 4 GiB uncompressed is refused with the
+/// chunk's offset before `rosbag` reserves the memory (`fixtures/fuzz/make_huge_chunk.py`).
+#[test]
+fn a_chunk_declaring_4_gib_is_refused_before_allocating() {
+    let err = read_err("fuzz/huge_chunk.bag", &[], None).to_string();
+    assert!(
+        err.contains("huge_chunk.bag")
+            && err.contains("declares 4294967280 bytes uncompressed")
+            && err.contains("lz4"),
+        "{err}"
+    );
+}

@@ -1,0 +1,613 @@
+//! The paper's comparison as a pipeline of the four plug-in traits: every [`Segmenter`] of an [`Experiment`]
+//! runs on the same test videos, clean and with seeded fBm smoke; every [`Metric`] scores every frame against
+//! the ground truth at its own resolution; one [`Report`] per metric holds the per-frame scores with their
+//! subset flags (smoke, occluded), ready for the paper's Table 1 ([`Report::table`]), box plots and paired tests.
+//!
+//! Predictions are made the way `kinseg predict` makes them: each network sees the frame cropped and resized to
+//! its input size (frames Catmull–Rom, masks nearest), and its probabilities are resized back bilinearly into
+//! the crop (0 outside it), quantised to 8 bits and binarised at the threshold, so a compare run and
+//! `predict` + `eval` give the same numbers.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use image::{imageops, GrayImage, Luma, Rgb, RgbImage};
+use kinseg_data::{
+    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, DataError, FrameRecord,
+    Preprocess, Video,
+};
+use kinseg_metrics::{
+    overlay, Confusion, FrameInfo, Metric, MetricsError, OverlayLayer, OverlayOptions, Report,
+    Threshold,
+};
+use kinseg_model::{ModelError, Segmenter};
+
+/// What can go wrong in an experiment.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// A network failed.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A dataset file could not be read.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// Scores or plots failed.
+    #[error(transparent)]
+    Metrics(#[from] MetricsError),
+    /// Rendering the simulated masks failed.
+    #[error(transparent)]
+    Render(#[from] kinseg_render::RenderError),
+    /// Reading or checking kinematics failed.
+    #[error(transparent)]
+    Kinematics(#[from] kinseg_kinematics::KinematicsError),
+    /// Inconsistent inputs or settings.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Result of this module.
+pub type Result<T> = std::result::Result<T, ExperimentError>;
+
+/// The size a method sees its input at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputSize {
+    /// The frame as recorded (the sim-only baseline: its mask is already at the ground truth's resolution).
+    Native,
+    /// Cropped (the dataset's crop for the frame size) and resized to `height × width` (networks).
+    Resized {
+        /// Rows.
+        height: u32,
+        /// Columns.
+        width: u32,
+    },
+}
+
+/// One method under test: a segmenter and the input size it expects.
+pub struct Method {
+    /// The method.
+    pub segmenter: Box<dyn Segmenter>,
+    /// Its input size.
+    pub input: InputSize,
+}
+
+impl std::fmt::Debug for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Method")
+            .field("segmenter", &self.segmenter.name())
+            .field("input", &self.input)
+            .finish()
+    }
+}
+
+/// The smoke added to every test frame of the smoke condition (SPEC §4, seeded per frame by name).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmokeSpec {
+    /// Run seed.
+    pub seed: u64,
+    /// Blend intensity.
+    pub alpha: f64,
+}
+
+/// A test condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Condition {
+    /// The frames as recorded.
+    Clean,
+    /// With fBm smoke.
+    Smoke,
+}
+
+impl Condition {
+    /// "clean" or "smoke".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Clean => "clean",
+            Self::Smoke => "smoke",
+        }
+    }
+}
+
+/// Where the simulated masks come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimSource {
+    /// The dataset's `simulation/` files.
+    Files,
+    /// Rendered again from the recorded kinematics with `base_error_mm` of extra base (hand-eye) translation
+    /// error per arm ([`crate::noise::perturbed_simulation`]).
+    Perturbed {
+        /// Norm of the added translation, mm.
+        base_error_mm: f64,
+        /// Seed of the error directions.
+        seed: u64,
+    },
+}
+
+/// Every method on the same frames, scored by every metric.
+pub struct Experiment {
+    /// The methods, in report column order.
+    pub methods: Vec<Method>,
+    /// The metrics; one report each.
+    pub metrics: Vec<Box<dyn Metric + Send + Sync>>,
+    /// Smoke for the second condition; `None` runs the clean condition only.
+    pub smoke: Option<SmokeSpec>,
+    /// Probability threshold (SPEC §5: 0.3).
+    pub threshold: Threshold,
+    /// Frames per forward pass.
+    pub batch: usize,
+    /// The method every other one is tested against (the dual network), when present.
+    pub reference: Option<String>,
+    /// Draw one overlay figure per test video and condition.
+    pub overlays: bool,
+}
+
+impl std::fmt::Debug for Experiment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Experiment")
+            .field("methods", &self.methods)
+            .field(
+                "metrics",
+                &self.metrics.iter().map(|m| m.name()).collect::<Vec<_>>(),
+            )
+            .field("smoke", &self.smoke)
+            .field("threshold", &self.threshold)
+            .field("batch", &self.batch)
+            .field("reference", &self.reference)
+            .field("overlays", &self.overlays)
+            .finish()
+    }
+}
+
+/// The outcome of [`Experiment::run`].
+#[derive(Debug)]
+pub struct Outcome {
+    /// One report per metric (frames: every clean frame, then every smoky one).
+    pub reports: Vec<Report>,
+    /// Overlay figures by (video, condition): the frame with the ground truth (green) and each method's mask
+    /// (red), one panel per method.
+    pub overlays: BTreeMap<(String, Condition), RgbImage>,
+}
+
+impl Outcome {
+    /// The report of `metric`.
+    pub fn report(&self, metric: &str) -> Option<&Report> {
+        self.reports.iter().find(|r| r.metric() == metric)
+    }
+}
+
+/// Probability maps of `seg` for raw `frames` (and raw simulated masks), as 8-bit images of `gt_size`
+/// (width, height): the input is preprocessed to `input`, the output resized back into the crop.
+pub fn predict_at_ground_truth(
+    seg: &dyn Segmenter,
+    input: InputSize,
+    frames: &[RgbImage],
+    sims: Option<&[GrayImage]>,
+    gt_size: (u32, u32),
+) -> Result<Vec<GrayImage>> {
+    let Some(first) = frames.first() else {
+        return Ok(Vec::new());
+    };
+    let (fw, fh) = first.dimensions();
+    let sims = if seg.needs_sim_mask() {
+        Some(sims.ok_or_else(|| {
+            ExperimentError::Invalid(format!("{} needs the simulated masks", seg.name()))
+        })?)
+    } else {
+        None
+    };
+    let (gw, gh) = gt_size;
+    match input {
+        InputSize::Native => {
+            let probs = seg.predict(frames, sims)?;
+            Ok(probs
+                .iter()
+                .map(|p| {
+                    let g = kinseg_model::train::to_gray(p);
+                    if g.dimensions() == (gw, gh) {
+                        g
+                    } else {
+                        imageops::resize(&g, gw, gh, imageops::FilterType::Triangle)
+                    }
+                })
+                .collect())
+        }
+        InputSize::Resized { height, width } => {
+            let pre = Preprocess {
+                height,
+                width,
+                ..Preprocess::for_frame_size(fw, fh)
+            };
+            let small: Vec<RgbImage> = frames
+                .iter()
+                .map(|f| pre.frame(f))
+                .collect::<std::result::Result<_, _>>()?;
+            let small_sims: Option<Vec<GrayImage>> = sims
+                .map(|s| s.iter().map(|m| pre.mask(m)).collect())
+                .transpose()?;
+            let probs = seg.predict(&small, small_sims.as_deref())?;
+            let (cx, cy, cw, ch) = match pre.crop {
+                Some(c) => (c.x, c.y, c.width, c.height),
+                None => (0, 0, fw, fh),
+            };
+            // The crop is in frame pixels; the ground truth may differ in size only if the dataset is broken.
+            if (gw, gh) != (fw, fh) {
+                return Err(ExperimentError::Invalid(format!(
+                    "ground truth {gw}×{gh} and frame {fw}×{fh} differ in size"
+                )));
+            }
+            Ok(probs
+                .iter()
+                .map(|p| {
+                    let g = kinseg_model::train::to_gray(p);
+                    let inside = if g.dimensions() == (cw, ch) {
+                        g
+                    } else {
+                        imageops::resize(&g, cw, ch, imageops::FilterType::Triangle)
+                    };
+                    let mut full = GrayImage::from_pixel(gw, gh, Luma([0]));
+                    imageops::replace(&mut full, &inside, i64::from(cx), i64::from(cy));
+                    full
+                })
+                .collect())
+        }
+    }
+}
+
+/// Per-frame occlusion flags of a video (tools overlapping, or a tool cut by the image border): from the
+/// video's `meta.csv` (written by `kinseg synth`) when `dataset_root/<video>/meta.csv` exists, otherwise from
+/// the ground truth (a tool pixel on the border of the cropped frame; overlaps cannot be seen in a binary mask).
+pub fn occlusion_flags(dataset_root: &Path, video: &Video) -> Result<BTreeMap<String, bool>> {
+    let meta = dataset_root.join(&video.name).join("meta.csv");
+    if meta.is_file() {
+        let text = std::fs::read_to_string(&meta).map_err(|e| {
+            ExperimentError::Invalid(format!("{}: cannot read: {e}", meta.display()))
+        })?;
+        let mut flags = BTreeMap::new();
+        for (i, line) in text.lines().enumerate().skip(1) {
+            let cols: Vec<&str> = line.split(',').collect();
+            let bad = || {
+                ExperimentError::Invalid(format!(
+                    "{} line {}: expected frame,tools_overlap,cut_by_border,tool_pixels with 0/1 flags, got {line:?}",
+                    meta.display(),
+                    i + 1
+                ))
+            };
+            if cols.len() != 4 {
+                return Err(bad());
+            }
+            let flag = |s: &str| match s.trim() {
+                "0" => Ok(false),
+                "1" => Ok(true),
+                _ => Err(bad()),
+            };
+            flags.insert(cols[0].trim().to_string(), flag(cols[1])? || flag(cols[2])?);
+        }
+        return Ok(flags);
+    }
+    let mut flags = BTreeMap::new();
+    for rec in &video.frames {
+        let gt = load_ground_truth(rec)?;
+        flags.insert(rec.name.clone(), touches_border(&gt));
+    }
+    Ok(flags)
+}
+
+/// Whether a mask has a tool pixel on the border of its frame's crop.
+fn touches_border(gt: &GrayImage) -> bool {
+    let (w, h) = gt.dimensions();
+    let pre = Preprocess::for_frame_size(w, h);
+    let (x0, y0, cw, ch) = match pre.crop {
+        Some(c) => (c.x, c.y, c.width, c.height),
+        None => (0, 0, w, h),
+    };
+    if cw == 0 || ch == 0 {
+        return false;
+    }
+    let (x1, y1) = ((x0 + cw - 1).min(w - 1), (y0 + ch - 1).min(h - 1));
+    let on = |x: u32, y: u32| gt.get_pixel(x, y).0[0] >= 128;
+    (x0..=x1).any(|x| on(x, y0) || on(x, y1)) || (y0..=y1).any(|y| on(x0, y) || on(x1, y))
+}
+
+/// Scores of one condition, filled video by video.
+#[derive(Default)]
+struct Scores {
+    frames: Vec<FrameInfo>,
+    /// [metric][method] → per-frame scores.
+    values: Vec<Vec<Vec<f64>>>,
+}
+
+impl Experiment {
+    /// The conditions this experiment runs.
+    pub fn conditions(&self) -> Vec<Condition> {
+        let mut c = vec![Condition::Clean];
+        if self.smoke.is_some() {
+            c.push(Condition::Smoke);
+        }
+        c
+    }
+
+    /// Runs every method on `videos` (from the dataset at `dataset_root`) under every condition, with
+    /// simulated masks from `sims`; `progress` is called with the number of frames done per batch.
+    pub fn run(
+        &self,
+        dataset_root: &Path,
+        videos: &[&Video],
+        sims: SimSource,
+        progress: &dyn Fn(u64),
+    ) -> Result<Outcome> {
+        if self.methods.is_empty() || self.metrics.is_empty() {
+            return Err(ExperimentError::Invalid(
+                "an experiment needs at least one method and one metric".into(),
+            ));
+        }
+        if self.batch == 0 {
+            return Err(ExperimentError::Invalid(
+                "batch size 0: expected at least 1".into(),
+            ));
+        }
+        let needs_sim = self.methods.iter().any(|m| m.segmenter.needs_sim_mask());
+        let conditions = self.conditions();
+        let mut scores: Vec<Scores> = conditions
+            .iter()
+            .map(|_| Scores {
+                frames: Vec::new(),
+                values: vec![vec![Vec::new(); self.methods.len()]; self.metrics.len()],
+            })
+            .collect();
+        let mut overlays = BTreeMap::new();
+        for video in videos {
+            if video.frames.is_empty() {
+                return Err(ExperimentError::Invalid(format!(
+                    "video {} has no frames",
+                    video.name
+                )));
+            }
+            let occluded = occlusion_flags(dataset_root, video)?;
+            let rendered = match (needs_sim, sims) {
+                (
+                    true,
+                    SimSource::Perturbed {
+                        base_error_mm,
+                        seed,
+                    },
+                ) => Some(crate::noise::perturbed_simulation(
+                    video,
+                    base_error_mm,
+                    seed,
+                )?),
+                _ => None,
+            };
+            let overlay_at = video.frames.len() / 2;
+            for (c0, chunk) in video.frames.chunks(self.batch).enumerate() {
+                let first = c0 * self.batch;
+                let clean: Vec<RgbImage> = chunk
+                    .iter()
+                    .map(|r| read_rgb(&r.frame))
+                    .collect::<std::result::Result<_, _>>()?;
+                let gts: Vec<GrayImage> = chunk
+                    .iter()
+                    .map(load_ground_truth)
+                    .collect::<std::result::Result<_, _>>()?;
+                let sim_masks: Option<Vec<GrayImage>> = if !needs_sim {
+                    None
+                } else if let Some(r) = &rendered {
+                    Some(r[first..first + chunk.len()].to_vec())
+                } else {
+                    Some(read_sims(video, chunk)?)
+                };
+                let gt_size = gts[0].dimensions();
+                if let Some(bad) = gts.iter().position(|g| g.dimensions() != gt_size) {
+                    return Err(ExperimentError::Invalid(format!(
+                        "video {}: ground truth of frame {} is {}×{}, others {}×{}",
+                        video.name,
+                        chunk[bad].name,
+                        gts[bad].width(),
+                        gts[bad].height(),
+                        gt_size.0,
+                        gt_size.1
+                    )));
+                }
+                for (ci, &condition) in conditions.iter().enumerate() {
+                    let frames = match (condition, self.smoke) {
+                        (Condition::Smoke, Some(s)) => {
+                            let mut smoky = clean.clone();
+                            for (f, rec) in smoky.iter_mut().zip(chunk) {
+                                add_smoke(f, frame_seed(s.seed, &rec.name), s.alpha)?;
+                            }
+                            smoky
+                        }
+                        _ => clean.clone(),
+                    };
+                    let mut preds = Vec::with_capacity(self.methods.len());
+                    for m in &self.methods {
+                        let p = predict_at_ground_truth(
+                            m.segmenter.as_ref(),
+                            m.input,
+                            &frames,
+                            sim_masks.as_deref(),
+                            gt_size,
+                        )?;
+                        preds.push(p);
+                    }
+                    let sc = &mut scores[ci];
+                    for (k, (rec, gt)) in chunk.iter().zip(&gts).enumerate() {
+                        sc.frames.push(
+                            FrameInfo::new(&video.name, &rec.name)
+                                .with_smoke(condition == Condition::Smoke)
+                                .with_occluded(occluded.get(&rec.name).copied().unwrap_or(false)),
+                        );
+                        for (mi, p) in preds.iter().enumerate() {
+                            let counts = Confusion::from_images(&p[k], gt, self.threshold)?;
+                            for (ki, metric) in self.metrics.iter().enumerate() {
+                                sc.values[ki][mi].push(metric.score(&counts));
+                            }
+                        }
+                        if self.overlays && first + k == overlay_at {
+                            let panels: Vec<(&str, &GrayImage)> = self
+                                .methods
+                                .iter()
+                                .zip(&preds)
+                                .map(|(m, p)| (m.segmenter.name(), &p[k]))
+                                .collect();
+                            overlays.insert(
+                                (video.name.clone(), condition),
+                                montage(&frames[k], gt, &panels, self.threshold)?,
+                            );
+                        }
+                    }
+                }
+                progress(chunk.len() as u64);
+            }
+        }
+        let mut reports = Vec::with_capacity(self.metrics.len());
+        for (ki, metric) in self.metrics.iter().enumerate() {
+            let frames: Vec<FrameInfo> = scores.iter().flat_map(|s| s.frames.clone()).collect();
+            let mut report = Report::new(metric.name(), frames);
+            for (mi, m) in self.methods.iter().enumerate() {
+                let v: Vec<f64> = scores
+                    .iter()
+                    .flat_map(|s| s.values[ki][mi].iter().copied())
+                    .collect();
+                report.add_method(m.segmenter.name(), v)?;
+            }
+            if let Some(r) = &self.reference {
+                if self.methods.iter().any(|m| m.segmenter.name() == r) {
+                    report.set_reference(r)?;
+                }
+            }
+            reports.push(report);
+        }
+        Ok(Outcome { reports, overlays })
+    }
+}
+
+fn read_sims(video: &Video, chunk: &[FrameRecord]) -> Result<Vec<GrayImage>> {
+    chunk
+        .iter()
+        .map(|rec| {
+            let path = rec.simulation.as_ref().ok_or_else(|| {
+                ExperimentError::Invalid(format!(
+                    "frame {} of video {} has no simulated mask",
+                    rec.name, video.name
+                ))
+            })?;
+            Ok(read_gray(path)?)
+        })
+        .collect()
+}
+
+/// The overlay figure of one frame: one panel per method, each the frame with the ground truth's outline
+/// (green) and the method's (red), scaled to at most 240 px wide, side by side.
+fn montage(
+    frame: &RgbImage,
+    gt: &GrayImage,
+    panels: &[(&str, &GrayImage)],
+    threshold: Threshold,
+) -> Result<RgbImage> {
+    let opts = OverlayOptions {
+        threshold,
+        thickness: 1,
+        ..OverlayOptions::default()
+    };
+    let (w, h) = frame.dimensions();
+    let scale = (240.0 / f64::from(w)).min(1.0);
+    let (pw, ph) = (
+        ((f64::from(w) * scale).round() as u32).max(1),
+        ((f64::from(h) * scale).round() as u32).max(1),
+    );
+    let mut out = RgbImage::from_pixel(pw * panels.len() as u32, ph, Rgb([0, 0, 0]));
+    // Drawn at the panel size, so that outlines and legend text keep their pixel size.
+    let shrink_rgb = |img: &RgbImage| {
+        if (pw, ph) == (w, h) {
+            img.clone()
+        } else {
+            imageops::resize(img, pw, ph, imageops::FilterType::Triangle)
+        }
+    };
+    let shrink_gray = |img: &GrayImage| {
+        if (pw, ph) == (w, h) {
+            img.clone()
+        } else {
+            imageops::resize(img, pw, ph, imageops::FilterType::Triangle)
+        }
+    };
+    let small_frame = shrink_rgb(frame);
+    let small_gt = shrink_gray(gt);
+    for (i, (name, mask)) in panels.iter().enumerate() {
+        let small_mask = shrink_gray(mask);
+        let layers = [
+            OverlayLayer {
+                name: "ground truth",
+                mask: &small_gt,
+                colour: Rgb([40, 220, 60]),
+            },
+            OverlayLayer {
+                name,
+                mask: &small_mask,
+                colour: Rgb([230, 40, 40]),
+            },
+        ];
+        let panel = overlay(&small_frame, &layers, &opts)?;
+        imageops::replace(&mut out, &panel, i64::from(pw) * i as i64, 0);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn border_contact_is_judged_inside_the_crop() {
+        // 720×576 frames are cropped to 648×518 at (36, 29): a tool pixel at x = 36 touches the crop's left
+        // border, one at x = 35 (outside the crop) and one at x = 37 (inside, off the border) do not.
+        let mut gt = GrayImage::new(720, 576);
+        gt.put_pixel(35, 300, Luma([255]));
+        gt.put_pixel(37, 300, Luma([255]));
+        assert!(!touches_border(&gt));
+        gt.put_pixel(36, 300, Luma([255]));
+        assert!(touches_border(&gt));
+        // Other sizes are not cropped: the image border counts.
+        let mut small = GrayImage::new(64, 48);
+        small.put_pixel(10, 47, Luma([255]));
+        assert!(touches_border(&small));
+        small.put_pixel(10, 47, Luma([0]));
+        small.put_pixel(10, 46, Luma([255]));
+        assert!(!touches_border(&small));
+    }
+
+    #[test]
+    fn a_broken_meta_csv_is_named_with_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("v1")).unwrap();
+        std::fs::write(
+            dir.path().join("v1/meta.csv"),
+            "frame,tools_overlap,cut_by_border,tool_pixels\n000,0,1,5\n001,2,0,5\n",
+        )
+        .unwrap();
+        let video = Video {
+            name: "v1".into(),
+            split: kinseg_data::Split::Test,
+            frames: Vec::new(),
+            kinematics: None,
+            rig: None,
+            camera: None,
+            frame_size: (720, 576),
+        };
+        let err = occlusion_flags(dir.path(), &video).unwrap_err().to_string();
+        assert!(err.contains("meta.csv line 3"), "{err}");
+        std::fs::write(
+            dir.path().join("v1/meta.csv"),
+            "frame,tools_overlap,cut_by_border,tool_pixels\n000,0,1,5\n001,0,0,5\n002,1,0,9\n",
+        )
+        .unwrap();
+        let flags = occlusion_flags(dir.path(), &video).unwrap();
+        assert_eq!(
+            flags.into_iter().collect::<Vec<_>>(),
+            vec![
+                ("000".to_string(), true),
+                ("001".to_string(), false),
+                ("002".to_string(), true)
+            ]
+        );
+    }
+}

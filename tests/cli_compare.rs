@@ -1,0 +1,321 @@
+//! `kinseg compare --quick` end to end: every report file, the numbers against `kinseg predict` + `kinseg eval`
+//! on the same checkpoint, and the kinematic-noise study's re-rendered masks against the dataset's own.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::{kinseg, s};
+use kinseg_data::{read_gray, Dataset, Split};
+use serde_json::Value;
+
+fn overall_median(tables: &Value, metric: &str, section: &str, method: &str) -> f64 {
+    let table = tables
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["metric"] == metric)
+        .unwrap();
+    let sec = table["sections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["label"] == section)
+        .unwrap_or_else(|| panic!("no section {section}"));
+    let row = sec["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["label"] == "overall")
+        .unwrap();
+    row["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["method"] == method)
+        .unwrap()["summary"]["median"]
+        .as_f64()
+        .unwrap()
+}
+
+#[test]
+fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report");
+    let (code, stdout, stderr) = kinseg(&[
+        "compare",
+        "--synth",
+        "--quick",
+        "--seed",
+        "5",
+        "--kinematic-noise",
+        "0,5",
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(code, 0, "stderr: {stderr}");
+    // The table is printed at the end.
+    assert!(stdout.contains("### iou (%): no smoke"), "{stdout}");
+    assert!(stdout.contains("Paper's ordering"), "{stdout}");
+
+    let ds = Dataset::open(&out.join("data")).unwrap();
+    let test: Vec<_> = ds.split(Split::Test).collect();
+    assert_eq!(test.len(), 1);
+    let n_test = test[0].frames.len();
+    assert_eq!(n_test, 6);
+
+    // report.md: verdict, provenance, the three sections, every test video, the noise study, figure links.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for needle in [
+        "Paper's ordering dual > rasnet > ternausnet11",
+        "- commit `",
+        "- machine: ",
+        "### iou (%): no smoke",
+        "### iou (%): smoke",
+        "### dice (%): no smoke",
+        "| overall |",
+        &format!("| {} |", test[0].name),
+        "p ternausnet11 vs dual",
+        "## Kinematic-noise study",
+        "against added base error: clean",
+        "against added base error: smoke",
+        "plots/iou_no_smoke.svg",
+        "overlays/",
+    ] {
+        assert!(md.contains(needle), "report.md lacks {needle:?}:\n{md}");
+    }
+
+    // report.json: settings of the quick preset, four methods, training of three networks.
+    let j: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(j["settings"]["preset"], "quick");
+    assert_eq!(j["settings"]["width"], 0.125);
+    assert_eq!(j["settings"]["height_px"], 128);
+    assert_eq!(j["settings"]["width_px"], 160);
+    for m in ["ternausnet11", "rasnet", "dual"] {
+        assert_eq!(j["training"][m]["epochs_done"], 2, "{m}");
+        let v = j["training"][m]["best_val_iou"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{m}: {v}");
+    }
+    let tables = &j["tables"];
+    assert_eq!(tables.as_array().unwrap().len(), 2);
+    assert_eq!(
+        tables[0]["methods"],
+        serde_json::json!(["ternausnet11", "rasnet", "dual", "sim-only"])
+    );
+    assert_eq!(tables[0]["reference"], "dual");
+    assert!(j["verdict"]["ordering_reproduced_clean"].is_boolean());
+    assert!(j["provenance"]["cores"].as_u64().unwrap() >= 1);
+
+    // report.csv: one line per (metric, section, row, method).
+    let csv = std::fs::read_to_string(out.join("report.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("metric,section,video,method,n,"));
+    let body: Vec<&str> = lines.collect();
+    let sections = tables[0]["sections"].as_array().unwrap().len();
+    // 2 metrics × sections × (1 video + overall) × 4 methods.
+    assert_eq!(body.len(), 2 * sections * 2 * 4, "{csv}");
+    assert_eq!(
+        body.iter()
+            .filter(|l| l.starts_with("iou,no smoke,overall,dual,"))
+            .count(),
+        1
+    );
+
+    // Figures: box plots (SVG + PNG), the noise plot, one overlay per test video and condition, 4 panels wide.
+    for f in ["iou_no_smoke", "iou_smoke", "kinematic_noise"] {
+        let svg = std::fs::read_to_string(out.join("plots").join(format!("{f}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg"), "{f}");
+        image::open(out.join("plots").join(format!("{f}.png"))).unwrap();
+    }
+    for cond in ["clean", "smoke"] {
+        let img = image::open(
+            out.join("overlays")
+                .join(format!("{}_{cond}.png", test[0].name)),
+        )
+        .unwrap()
+        .to_rgb8();
+        assert_eq!(img.width(), 4 * 240, "{cond}");
+        assert_eq!(img.height(), 192, "{cond}");
+    }
+
+    // The kinematic-noise table: every method at both levels and conditions; image-only methods unchanged,
+    // the sim-only baseline worse with 5 mm of base error than with none.
+    let noise = &j["kinematic_noise"];
+    assert_eq!(noise["levels_mm"], serde_json::json!([0.0, 5.0]));
+    let rows = noise["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2 * 2 * 4);
+    let cell = |level: f64, cond: &str, m: &str| {
+        rows.iter()
+            .find(|r| r["base_error_mm"] == level && r["condition"] == cond && r["method"] == m)
+            .unwrap()["summary"]["median"]
+            .as_f64()
+            .unwrap()
+    };
+    for m in ["ternausnet11", "rasnet"] {
+        assert_eq!(cell(0.0, "clean", m), cell(5.0, "clean", m), "{m}");
+    }
+    assert_eq!(
+        cell(0.0, "clean", "dual"),
+        overall_median(tables, "iou", "no smoke", "dual")
+    );
+    assert!(
+        cell(5.0, "clean", "sim-only") < cell(0.0, "clean", "sim-only"),
+        "{noise}"
+    );
+    assert!(std::fs::read_to_string(out.join("kinematic_noise.csv"))
+        .unwrap()
+        .starts_with("base_error_mm,condition,method,"));
+
+    // At 0 mm the noise study's renderer reproduces the dataset's simulated masks exactly.
+    let again = kinseg::perturbed_simulation(test[0], 0.0, 5).unwrap();
+    for (rec, m) in test[0].frames.iter().zip(&again) {
+        assert_eq!(
+            &read_gray(rec.simulation.as_ref().unwrap()).unwrap(),
+            m,
+            "{}",
+            rec.name
+        );
+    }
+
+    // The same checkpoint through `kinseg predict` + `kinseg eval` gives the report's numbers.
+    let pred = dir.path().join("pred");
+    let gt = dir.path().join("gt");
+    let (code, _, stderr) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(&out.join("models/dual/best.safetensors")),
+        "--data",
+        &s(&out.join("data")),
+        "--out",
+        &s(&pred),
+        "--gt-out",
+        &s(&gt),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let eval_json = dir.path().join("eval.json");
+    let (code, stdout, stderr) = kinseg(&[
+        "eval",
+        "--pred",
+        &s(&pred),
+        "--gt",
+        &s(&gt),
+        "--json",
+        &s(&eval_json),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let e: Value = serde_json::from_str(&std::fs::read_to_string(&eval_json).unwrap()).unwrap();
+    let eval_median = e["overall"]["iou"]["median"].as_f64().unwrap();
+    assert_eq!(
+        eval_median,
+        overall_median(tables, "iou", "no smoke", "dual"),
+        "{stdout}"
+    );
+
+    // Predict in two shards (as a Slurm array would): the union is the single run, byte for byte.
+    let sharded = dir.path().join("pred_sharded");
+    for i in ["0", "1"] {
+        let (code, _, stderr) = kinseg(&[
+            "predict",
+            "--checkpoint",
+            &s(&out.join("models/dual/best.safetensors")),
+            "--data",
+            &s(&out.join("data")),
+            "--out",
+            &s(&sharded),
+            "--shard-index",
+            i,
+            "--num-shards",
+            "2",
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+    }
+    for rec in &test[0].frames {
+        let name = format!("{}/{}.png", test[0].name, rec.name);
+        assert_eq!(
+            std::fs::read(pred.join(&name)).unwrap(),
+            std::fs::read(sharded.join(&name)).unwrap(),
+            "{name}"
+        );
+    }
+
+    // A finished report is not overwritten without --resume; with it, nothing is retrained.
+    let (code, _, stderr) = kinseg(&["compare", "--synth", "--quick", "--out", &s(&out)]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("--resume"), "{stderr}");
+}
+
+#[test]
+fn compare_rejects_bad_options_with_one_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = s(&dir.path().join("r"));
+    for (args, needle) in [
+        (vec!["compare", "--out", &out], "--data DIR"),
+        (
+            vec![
+                "compare",
+                "--synth",
+                "--models",
+                "ternausnet11,unet",
+                "--out",
+                &out,
+            ],
+            "unet",
+        ),
+        (
+            vec!["compare", "--synth", "--models", "dual,dual", "--out", &out],
+            "twice",
+        ),
+        (
+            vec![
+                "compare",
+                "--synth",
+                "--kinematic-noise",
+                "0,x",
+                "--out",
+                &out,
+            ],
+            "\"x\"",
+        ),
+        (
+            vec![
+                "compare",
+                "--synth",
+                "--kinematic-noise",
+                "-2",
+                "--out",
+                &out,
+            ],
+            "-2",
+        ),
+        (
+            vec!["compare", "--synth", "--size", "100x160", "--out", &out],
+            "100",
+        ),
+        (
+            vec!["compare", "--synth", "--batch", "1", "--out", &out],
+            "--batch 1",
+        ),
+        (
+            vec!["compare", "--synth", "--videos", "2", "--out", &out],
+            "2 videos",
+        ),
+        (
+            vec!["compare", "--synth", "--quick", "--paper", "--out", &out],
+            "--paper",
+        ),
+        (
+            vec!["compare", "--data", "/nonexistent/kinseg", "--out", &out],
+            "/nonexistent/kinseg",
+        ),
+    ] {
+        let (code, _, stderr) = kinseg(&args);
+        assert_eq!(code, 2, "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    assert!(!dir.path().join("r").join("report.md").exists());
+}
