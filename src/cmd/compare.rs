@@ -870,7 +870,7 @@ fn markdown(
     );
     let _ = writeln!(
         md,
-        "- settings: preset {}, {} videos × {} frames (synthetic) , network width {}, input {}×{}, {} epochs, batch {}{}, seed {}, smoke α {}, threshold {}",
+        "- settings: preset {}, {} videos × {} frames, network width {}, input {}×{}, {} epochs, batch {}{}, seed {}, smoke α {}, threshold {}",
         s.preset,
         s.videos,
         s.frames,
