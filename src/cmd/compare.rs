@@ -126,15 +126,16 @@ const QUICK: Preset = Preset {
 };
 
 /// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
-/// videos (8/2/4) at 20 frames each, networks at 1/8 width on 128×160 input, 16 epochs, with a 5-minute limit
-/// per network as a guard on slower machines (the epochs done are reported).
+/// videos (8/2/4) at 40 frames each (enough motion for overlapping and border-cut tools in the test videos),
+/// networks at 1/8 width on 128×160 input, 12 epochs, with a 5-minute limit per network as a guard on slower
+/// machines (the epochs done are reported).
 const CPU: Preset = Preset {
     name: "cpu",
     videos: 14,
-    frames: 20,
+    frames: 40,
     width: 0.125,
     size: (128, 160),
-    epochs: 16,
+    epochs: 12,
     batch: 4,
     max_minutes: Some(5.0),
 };
@@ -410,7 +411,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     let iou = outcome
         .report("iou")
         .context("internal: the IoU report is missing")?;
-    let subsets = vec![Subset::clean(), Subset::smoke(), Subset::occluded()];
+    let subsets = report_subsets();
     let tables: Vec<Table> = outcome
         .reports
         .iter()
@@ -480,6 +481,19 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// The report's sections: no smoke, smoke, and the occluded frames (tools overlapping or cut by the border)
+/// without smoke, as the paper's "occluded frames" row.
+fn report_subsets() -> Vec<Subset> {
+    vec![
+        Subset::clean(),
+        Subset::smoke(),
+        Subset::new("occluded frames, no smoke", Some(false), Some(true)),
+    ]
+}
+
+/// Box-plot file stems of [`report_subsets`], in order.
+const PLOT_STEMS: [&str; 3] = ["iou_no_smoke", "iou_smoke", "iou_occluded"];
 
 fn model_dir(out: &Path, kind: ModelKind) -> PathBuf {
     out.join("models").join(kind.as_str())
@@ -675,11 +689,10 @@ fn write_figures(out: &Path, outcome: &kinseg::Outcome, iou: &Report) -> anyhow:
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
     }
-    for subset in [Subset::clean(), Subset::smoke(), Subset::occluded()] {
+    for (subset, stem) in report_subsets().into_iter().zip(PLOT_STEMS) {
         if iou.groups(&subset).is_empty() {
             continue;
         }
-        let stem = subset.label.replace(' ', "_");
         for ext in ["svg", "png"] {
             write_box_plot(
                 iou,
@@ -918,13 +931,13 @@ fn markdown(
         let _ = writeln!(md, "![kinematic noise](plots/kinematic_noise.svg)\n");
     }
     let _ = writeln!(md, "## Figures\n");
-    for label in [
-        Subset::clean().label,
-        Subset::smoke().label,
-        Subset::occluded().label,
-    ] {
-        let stem = label.replace(' ', "_");
-        let _ = writeln!(md, "![IoU, {label}](plots/iou_{stem}.svg)\n");
+    let iou = outcome.report("iou");
+    for (subset, stem) in report_subsets().into_iter().zip(PLOT_STEMS) {
+        if iou.is_some_and(|r| !r.groups(&subset).is_empty()) {
+            let _ = writeln!(md, "![IoU, {}](plots/{stem}.svg)\n", subset.label);
+        } else {
+            let _ = writeln!(md, "No test frame is in the subset \"{}\".\n", subset.label);
+        }
     }
     for (video, cond) in outcome.overlays.keys() {
         let c = match cond {
