@@ -126,6 +126,10 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     );
 
     // Figures: box plots (SVG + PNG), the noise plot, one overlay per test video and condition, 4 panels wide.
+    // The occluded section (no smoke, as the paper's row) has its plot exactly when it has frames.
+    let occluded = md.contains("### iou (%): occluded frames, no smoke");
+    assert_eq!(out.join("plots/iou_occluded.svg").is_file(), occluded);
+    assert_eq!(!occluded, md.contains("No test frame is in the subset"));
     for f in ["iou_no_smoke", "iou_smoke", "kinematic_noise"] {
         let svg = std::fs::read_to_string(out.join("plots").join(format!("{f}.svg"))).unwrap();
         assert!(svg.starts_with("<svg"), "{f}");

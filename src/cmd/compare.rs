@@ -697,7 +697,7 @@ fn write_figures(out: &Path, outcome: &kinseg::Outcome, iou: &Report) -> anyhow:
             write_box_plot(
                 iou,
                 &subset,
-                &plots.join(format!("iou_{stem}.{ext}")),
+                &plots.join(format!("{stem}.{ext}")),
                 &BoxPlotOptions::default(),
             )?;
         }
