@@ -252,10 +252,14 @@ pub fn predict_at_ground_truth(
     }
 }
 
-/// Per-frame occlusion flags of a video (tools overlapping, or a tool cut by the image border): from the
-/// video's `meta.csv` (written by `kinseg synth`) when `dataset_root/<video>/meta.csv` exists, otherwise from
-/// the ground truth (a tool pixel on the border of the cropped frame; overlaps cannot be seen in a binary mask).
-pub fn occlusion_flags(dataset_root: &Path, video: &Video) -> Result<BTreeMap<String, bool>> {
+/// Per-frame occlusion flags of a video (tools overlapping, or a tool cut by the image border) from the
+/// video's `meta.csv` (written by `kinseg synth`) when `dataset_root/<video>/meta.csv` exists; `None`
+/// otherwise, and [`Experiment::run`] judges each frame from its ground truth as it reads it
+/// ([`touches_border`]: overlaps cannot be seen in a binary mask).
+pub fn occlusion_flags(
+    dataset_root: &Path,
+    video: &Video,
+) -> Result<Option<BTreeMap<String, bool>>> {
     let meta = dataset_root.join(&video.name).join("meta.csv");
     if meta.is_file() {
         let text = std::fs::read_to_string(&meta).map_err(|e| {
@@ -281,18 +285,13 @@ pub fn occlusion_flags(dataset_root: &Path, video: &Video) -> Result<BTreeMap<St
             };
             flags.insert(cols[0].trim().to_string(), flag(cols[1])? || flag(cols[2])?);
         }
-        return Ok(flags);
+        return Ok(Some(flags));
     }
-    let mut flags = BTreeMap::new();
-    for rec in &video.frames {
-        let gt = load_ground_truth(rec)?;
-        flags.insert(rec.name.clone(), touches_border(&gt));
-    }
-    Ok(flags)
+    Ok(None)
 }
 
 /// Whether a mask has a tool pixel on the border of its frame's crop.
-fn touches_border(gt: &GrayImage) -> bool {
+pub fn touches_border(gt: &GrayImage) -> bool {
     let (w, h) = gt.dimensions();
     let pre = Preprocess::for_frame_size(w, h);
     let (x0, y0, cw, ch) = match pre.crop {
@@ -407,22 +406,24 @@ impl Experiment {
                     )));
                 }
                 for (ci, &condition) in conditions.iter().enumerate() {
-                    let frames = match (condition, self.smoke) {
+                    let smoky;
+                    let frames: &[RgbImage] = match (condition, self.smoke) {
                         (Condition::Smoke, Some(s)) => {
-                            let mut smoky = clean.clone();
-                            for (f, rec) in smoky.iter_mut().zip(chunk) {
-                                add_smoke(f, frame_seed(s.seed, &rec.name), s.alpha)?;
+                            let mut f = clean.clone();
+                            for (img, rec) in f.iter_mut().zip(chunk) {
+                                add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)?;
                             }
-                            smoky
+                            smoky = f;
+                            &smoky
                         }
-                        _ => clean.clone(),
+                        _ => &clean,
                     };
                     let mut preds = Vec::with_capacity(self.methods.len());
                     for m in &self.methods {
                         let p = predict_at_ground_truth(
                             m.segmenter.as_ref(),
                             m.input,
-                            &frames,
+                            frames,
                             sim_masks.as_deref(),
                             gt_size,
                         )?;
@@ -433,7 +434,10 @@ impl Experiment {
                         sc.frames.push(
                             FrameInfo::new(&video.name, &rec.name)
                                 .with_smoke(condition == Condition::Smoke)
-                                .with_occluded(occluded.get(&rec.name).copied().unwrap_or(false)),
+                                .with_occluded(match &occluded {
+                                    Some(flags) => flags.get(&rec.name).copied().unwrap_or(false),
+                                    None => touches_border(gt),
+                                }),
                         );
                         for (mi, p) in preds.iter().enumerate() {
                             let counts = Confusion::from_images(&p[k], gt, self.threshold)?;
@@ -458,10 +462,10 @@ impl Experiment {
                 progress(chunk.len() as u64);
             }
         }
+        let frames: Vec<FrameInfo> = scores.iter().flat_map(|s| s.frames.clone()).collect();
         let mut reports = Vec::with_capacity(self.metrics.len());
         for (ki, metric) in self.metrics.iter().enumerate() {
-            let frames: Vec<FrameInfo> = scores.iter().flat_map(|s| s.frames.clone()).collect();
-            let mut report = Report::new(metric.name(), frames);
+            let mut report = Report::new(metric.name(), frames.clone());
             for (mi, m) in self.methods.iter().enumerate() {
                 let v: Vec<f64> = scores
                     .iter()
@@ -595,12 +599,18 @@ mod tests {
         };
         let err = occlusion_flags(dir.path(), &video).unwrap_err().to_string();
         assert!(err.contains("meta.csv line 3"), "{err}");
+        // Without meta.csv the flags come from the ground truth, frame by frame.
+        assert!(
+            occlusion_flags(dir.path().join("elsewhere").as_path(), &video)
+                .unwrap()
+                .is_none()
+        );
         std::fs::write(
             dir.path().join("v1/meta.csv"),
             "frame,tools_overlap,cut_by_border,tool_pixels\n000,0,1,5\n001,0,0,5\n002,1,0,9\n",
         )
         .unwrap();
-        let flags = occlusion_flags(dir.path(), &video).unwrap();
+        let flags = occlusion_flags(dir.path(), &video).unwrap().unwrap();
         assert_eq!(
             flags.into_iter().collect::<Vec<_>>(),
             vec![

@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{kinseg, kinseg_env, s, write};
+use common::{kinseg, kinseg_env, s, synth_args, synth_dataset, write};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -784,20 +784,7 @@ fn safetensors_file(path: &Path, key: &str, shape: &[usize]) {
 /// A tiny synthetic dataset and a trained checkpoint (TernausNet-11 at width 0.125, 64×64).
 fn dataset_and_checkpoint(i: &Inputs) -> (PathBuf, PathBuf) {
     let data = i.p("data");
-    let (code, _, err) = kinseg(&[
-        "synth",
-        "--out",
-        &s(&data),
-        "--videos",
-        "3",
-        "--frames",
-        "2",
-        "--size",
-        "64x64",
-        "--seed",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    synth_dataset(&data, 3, 2, "64x64", 1);
     let run = i.p("run");
     let (code, _, err) = kinseg(&[
         "train",
@@ -1378,19 +1365,8 @@ fn a_full_disk_fails_cleanly() {
         ),
         Some(fs) => {
             let out = fs.path().join("synth");
-            let (code, _, err) = kinseg(&[
-                "synth",
-                "--out",
-                &s(&out),
-                "--videos",
-                "3",
-                "--frames",
-                "6",
-                "--size",
-                "160x128",
-                "--seed",
-                "2",
-            ]);
+            let args = synth_args(&out, 3, 6, "160x128", 2);
+            let (code, _, err) = kinseg(&args.iter().map(String::as_str).collect::<Vec<_>>());
             assert_eq!(code, 2, "{err}");
             assert!(
                 err.contains("No space left on device") && check_message(&err).is_ok(),

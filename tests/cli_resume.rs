@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{kinseg, s};
+use common::{kinseg, s, synth_dataset};
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -157,20 +157,7 @@ fn synth_killed_mid_video_resumes_to_the_same_bytes() {
 fn train_killed_mid_epoch_resumes_to_the_same_weights() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let (code, _, err) = kinseg(&[
-        "synth",
-        "--out",
-        &s(&data),
-        "--videos",
-        "3",
-        "--frames",
-        "12",
-        "--size",
-        "64x64",
-        "--seed",
-        "2",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    synth_dataset(&data, 3, 12, "64x64", 2);
     let args = |out: &Path| -> Vec<String> {
         [
             "train",

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{kinseg, s};
+use common::{kinseg, s, synth_dataset};
 
 use std::path::Path;
 
@@ -30,20 +30,7 @@ fn listing(dir: &Path) -> Vec<(String, u64)> {
 fn train_predict_eval_and_refusals() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let (code, _, err) = kinseg(&[
-        "synth",
-        "--out",
-        &s(&data),
-        "--videos",
-        "3",
-        "--frames",
-        "4",
-        "--size",
-        "160x128",
-        "--seed",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    synth_dataset(&data, 3, 4, "160x128", 1);
 
     let run = dir.path().join("run");
     let (code, out, err) = kinseg(&[

@@ -14,19 +14,17 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg::experiment::{Condition, Experiment, InputSize, Method, SimSource, SmokeSpec};
+use kinseg::experiment::{Experiment, InputSize, Method, SimSource, SmokeSpec};
 use kinseg::noise::NoiseStudy;
 use kinseg_data::{generate, split_counts, Dataset, Split, SynthConfig, SynthJob, DEFAULT_ALPHA};
 use kinseg_metrics::{
     write_atomic, write_box_plot, write_png, BoxPlotOptions, Dice, Iou, Report, Subset, Table,
     Threshold, OVERALL,
 };
-use kinseg_model::{
-    load_checkpoint, load_split, LossKind, ModelKind, SimOnly, TrainConfig, TrainEvent,
-};
+use kinseg_model::{load_checkpoint, load_split, LossKind, ModelKind, SimOnly, TrainConfig};
 use serde_json::json;
 
-use super::progress::progress_bar;
+use super::progress::{progress_bar, TrainProgress};
 use super::train::parse_hw;
 
 /// Arguments of `kinseg compare`.
@@ -563,37 +561,12 @@ fn train_one(
     };
     let dir = model_dir(&args.out, kind);
     let resume = args.resume && kinseg_model::train::last_path(&dir).is_file();
-    let mut bar = progress_bar(0, kind.as_str());
-    let epochs = s.epochs;
-    let summary =
-        kinseg_model::train_with(&cfg, train, val, &dir, resume, None, &mut |e| match e {
-            TrainEvent::EpochStart { epoch, steps } => {
-                bar.finish_and_clear();
-                bar = progress_bar(
-                    steps as u64,
-                    &format!("{kind} epoch {}/{epochs}", epoch + 1),
-                );
-            }
-            TrainEvent::Step { loss, .. } => {
-                bar.set_message(format!("loss {loss:.4}"));
-                bar.inc(1);
-            }
-            TrainEvent::Epoch {
-                epoch,
-                train_loss,
-                val_iou,
-                improved,
-            } => {
-                bar.finish_and_clear();
-                eprintln!(
-                    "{kind} epoch {}: train loss {train_loss:.4}, validation IoU {val_iou:.4}{}",
-                    epoch + 1,
-                    if improved { " (best)" } else { "" }
-                );
-            }
-        })
-        .with_context(|| format!("training {kind} into {}", dir.display()))?;
-    bar.finish_and_clear();
+    let mut progress = TrainProgress::new(&format!("{kind} "), s.epochs);
+    let summary = kinseg_model::train_with(&cfg, train, val, &dir, resume, None, &mut |e| {
+        progress.on(e)
+    })
+    .with_context(|| format!("training {kind} into {}", dir.display()))?;
+    progress.finish();
     Ok(summary)
 }
 
@@ -940,10 +913,7 @@ fn markdown(
         }
     }
     for (video, cond) in outcome.overlays.keys() {
-        let c = match cond {
-            Condition::Clean => "clean",
-            Condition::Smoke => "smoke",
-        };
+        let c = cond.as_str();
         let _ = writeln!(md, "![{video}, {c}](overlays/{video}_{c}.png)\n");
     }
     md

@@ -16,3 +16,60 @@ pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
     bar.set_message(what.to_string());
     bar
 }
+
+/// The progress of a training run: a bar per epoch, then one line per finished epoch, prefixed with
+/// `prefix` (e.g. the network's name when several are trained in one command).
+#[derive(Debug)]
+pub struct TrainProgress {
+    bar: ProgressBar,
+    prefix: String,
+    epochs: usize,
+}
+
+impl TrainProgress {
+    /// A reporter for a run of `epochs` epochs.
+    pub fn new(prefix: &str, epochs: usize) -> Self {
+        Self {
+            bar: ProgressBar::hidden(),
+            prefix: prefix.to_string(),
+            epochs,
+        }
+    }
+
+    /// Shows one training event.
+    pub fn on(&mut self, event: kinseg_model::TrainEvent) {
+        use kinseg_model::TrainEvent;
+        match event {
+            TrainEvent::EpochStart { epoch, steps } => {
+                self.bar.finish_and_clear();
+                self.bar = progress_bar(
+                    steps as u64,
+                    &format!("{}epoch {}/{}", self.prefix, epoch + 1, self.epochs),
+                );
+            }
+            TrainEvent::Step { loss, iou, .. } => {
+                self.bar.set_message(format!("loss {loss:.4} IoU {iou:.3}"));
+                self.bar.inc(1);
+            }
+            TrainEvent::Epoch {
+                epoch,
+                train_loss,
+                val_iou,
+                improved,
+            } => {
+                self.bar.finish_and_clear();
+                eprintln!(
+                    "{}epoch {}: train loss {train_loss:.4}, validation IoU {val_iou:.4}{}",
+                    self.prefix,
+                    epoch + 1,
+                    if improved { " (best)" } else { "" }
+                );
+            }
+        }
+    }
+
+    /// Clears the last bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 use kinseg_data::{Dataset, Split};
-use kinseg_model::{load_split, LossKind, ModelKind, TrainConfig, TrainEvent};
+use kinseg_model::{load_split, LossKind, ModelKind, TrainConfig};
 
-use super::progress::progress_bar;
+use super::progress::TrainProgress;
 
 /// Arguments of `kinseg train`.
 #[derive(Debug, Args)]
@@ -135,8 +135,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         .map(|p| kinseg_model::EncoderInit {
             path: p.to_path_buf(),
         });
-    let mut bar = progress_bar(0, "train");
-    let epochs = args.epochs;
+    let mut progress = TrainProgress::new("", args.epochs);
     let summary = kinseg_model::train_with(
         &cfg,
         &train,
@@ -144,32 +143,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         &args.out,
         args.resume,
         init.as_ref(),
-        &mut |e| match e {
-            TrainEvent::EpochStart { epoch, steps } => {
-                bar.finish_and_clear();
-                bar = progress_bar(steps as u64, &format!("epoch {}/{epochs}", epoch + 1));
-            }
-            TrainEvent::Step { loss, iou, .. } => {
-                bar.set_message(format!("loss {loss:.4} IoU {iou:.3}"));
-                bar.inc(1);
-            }
-            TrainEvent::Epoch {
-                epoch,
-                train_loss,
-                val_iou,
-                improved,
-            } => {
-                bar.finish_and_clear();
-                eprintln!(
-                    "epoch {}: train loss {train_loss:.4}, validation IoU {val_iou:.4}{}",
-                    epoch + 1,
-                    if improved { " (best)" } else { "" }
-                );
-            }
-        },
+        &mut |e| progress.on(e),
     )
     .with_context(|| format!("training {model} into {}", args.out.display()))?;
-    bar.finish_and_clear();
+    progress.finish();
     println!(
         "{}",
         serde_json::json!({

@@ -47,3 +47,29 @@ pub fn write(dir: &Path, name: &str, text: &str) -> String {
     std::fs::write(&p, text).expect("write test input");
     p.display().to_string()
 }
+
+/// `kinseg synth` arguments for a small dataset: `videos` × `frames` frames of `size` (WIDTHxHEIGHT), `seed`.
+pub fn synth_args(out: &Path, videos: usize, frames: usize, size: &str, seed: u64) -> Vec<String> {
+    [
+        "synth".to_string(),
+        "--out".into(),
+        s(out),
+        "--videos".into(),
+        videos.to_string(),
+        "--frames".into(),
+        frames.to_string(),
+        "--size".into(),
+        size.into(),
+        "--seed".into(),
+        seed.to_string(),
+    ]
+    .into()
+}
+
+/// Synthesises a small dataset into `out` (see [`synth_args`]); panics with synth's message if it fails.
+pub fn synth_dataset(out: &Path, videos: usize, frames: usize, size: &str, seed: u64) {
+    let args = synth_args(out, videos, frames, size, seed);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (code, _, err) = kinseg(&args);
+    assert_eq!(code, 0, "{err}");
+}

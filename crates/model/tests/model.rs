@@ -48,6 +48,18 @@ fn check_grad(x0: &Tensor, f: &dyn Fn(&Tensor) -> Tensor, tol: f64) {
 }
 
 /// A fixed random weighting so that the scalar depends on every output element differently.
+/// Channel `c` of the first image of an N×C×H×W f64 tensor, flattened.
+fn plane(t: &Tensor, c: usize) -> Vec<f64> {
+    t.get(0)
+        .unwrap()
+        .get(c)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap()
+}
+
 fn weighted_sum(y: &Tensor, seed: u64) -> Tensor {
     let w = rand_tensor(y.dims(), seed);
     (y * w).unwrap().sum_all().unwrap()
@@ -88,24 +100,8 @@ fn stem_pool_matches_pytorch_definition_and_gradient() {
     let y = max_pool3x3s2p1(&x).unwrap();
     assert_eq!(y.dims(), &[1, 2, 4, 5]);
     for c in 0..2 {
-        let xc: Vec<f64> = x
-            .get(0)
-            .unwrap()
-            .get(c)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
-        let yc: Vec<f64> = y
-            .get(0)
-            .unwrap()
-            .get(c)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
+        let xc = plane(&x, c);
+        let yc = plane(&y, c);
         assert_eq!(yc, naive_stem_pool(&xc, 8, 10));
     }
     check_grad(&x, &|t| weighted_sum(&max_pool3x3s2p1(t).unwrap(), 4), 1e-5);
@@ -153,15 +149,7 @@ fn batch_norm_running_statistics_update_like_pytorch() {
         assert!((rm[c] - 0.1 * mean).abs() < 1e-12);
         assert!((rv[c] - (0.9 + 0.1 * var_b * n / (n - 1.0))).abs() < 1e-12);
         // Output normalised with the biased batch variance (eps 1e-5).
-        let y0 = y
-            .get(0)
-            .unwrap()
-            .get(c)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f64>()
-            .unwrap()[0];
+        let y0 = plane(&y, c)[0];
         assert!((y0 - (xs[c][0] - mean) / (var_b + 1e-5).sqrt()).abs() < 1e-9);
     }
     // The running statistics live in the VarMap (they are saved with checkpoints).
