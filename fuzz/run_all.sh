@@ -8,7 +8,7 @@ secs=${1:-60}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(matrix csv bag dvrk_json toml_configs manifest mesh png checkpoint)
+    targets=(matrix csv bag dvrk_json toml_configs manifest mesh png urdf checkpoint)
 fi
 mkdir -p logs
 for t in "${targets[@]}"; do

@@ -434,6 +434,262 @@ fn fk_and_render_refuse_bad_input() {
     run_cases(&cases);
 }
 
+/// The SurRoL PSM description the project ships.
+fn surrol_urdf() -> String {
+    s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/surrol/psm/psm.urdf"))
+}
+
+#[test]
+fn urdf_commands_refuse_bad_input() {
+    let i = Inputs::new();
+    let d = i.dir.path();
+    let urdf = surrol_urdf();
+    let psm = write(d, "psm.txt", &psm_matrix(4));
+    let camera = write(d, "camera.toml", SMALL_CAMERA);
+    let robot =
+        |name: &str, body: &str| write(d, name, &format!("<robot name=\"r\">{body}</robot>"));
+    let joint = |name: &str, ty: &str, parent: &str, child: &str, extra: &str| {
+        format!(
+            r#"<joint name="{name}" type="{ty}"><parent link="{parent}"/><child link="{child}"/>{extra}<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#
+        )
+    };
+    let links = r#"<link name="a"/><link name="b"/>"#;
+    let cycle = robot(
+        "cycle.urdf",
+        &format!(
+            "{links}{}{}",
+            joint("ab", "revolute", "a", "b", ""),
+            joint("ba", "revolute", "b", "a", "")
+        ),
+    );
+    let floating = robot(
+        "floating.urdf",
+        &format!("{links}{}", joint("ab", "floating", "a", "b", "")),
+    );
+    let orphan = robot(
+        "orphan.urdf",
+        &format!("{links}{}", joint("xb", "revolute", "x", "b", "")),
+    );
+    let nan_origin = robot(
+        "nan.urdf",
+        &format!(
+            "{links}{}",
+            joint("ab", "revolute", "a", "b", r#"<origin xyz="0 nan 0"/>"#)
+        ),
+    );
+    let plain = robot(
+        "plain.urdf",
+        &format!("{links}{}", joint("ab", "revolute", "a", "b", "")),
+    );
+    let base = Path::new(&urdf).parent().unwrap();
+    let mesh_robot = |name: &str, mesh: &str, scale: &str| {
+        write(
+            d,
+            name,
+            &std::fs::read_to_string(&urdf)
+                .unwrap()
+                .replace(
+                    "meshes/visual/tool_yaw_link.STL\"/>",
+                    &format!("{mesh}\" scale=\"{scale}\"/>"),
+                )
+                .replace("\"meshes/", &format!("\"{}/meshes/", base.display())),
+        )
+    };
+    // A copy of the shipped URDF whose yaw link names a mesh next to it: missing, absurdly scaled, or the
+    // COLLADA file that trips mesh-loader's assertion.
+    let repro = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("crates/render/tests/fixtures/collada-accessor-overrun.dae");
+    std::fs::copy(&repro, d.join("overrun.dae")).unwrap();
+    let missing_mesh = mesh_robot("missing_mesh.urdf", "no_such_link.stl", "1 1 1");
+    let huge_scale = mesh_robot(
+        "huge_scale.urdf",
+        &s(&base.join("meshes/visual/tool_yaw_link.STL")),
+        "1e6 1 1",
+    );
+    let overrun = mesh_robot("overrun.urdf", &s(&d.join("overrun.dae")), "1 1 1");
+    let tool_overrun = write(
+        d,
+        "tool_overrun.toml",
+        "[[parts]]\nmesh = \"overrun.dae\"\nframe = \"link4\"\nlabel = \"shaft\"\n",
+    );
+    let missing = s(&i.p("no_such_robot.urdf"));
+    let out = i.p("masks");
+    let o = s(&out);
+    let fk =
+        |class: &'static str, args: &[&str], expect: &[&str]| case("fk", class, args, expect, &[]);
+    let r = |class: &'static str, extra: &[&str], expect: &[&str]| -> Case {
+        case(
+            "render",
+            class,
+            &merged(&["--psm1", &psm, "--camera", &camera, "--out", &o], extra),
+            expect,
+            &[&out],
+        )
+    };
+    let q = "0,0,0.1,0,0,0";
+    let cases = vec![
+        fk(
+            "missing file",
+            &["--urdf", &missing, "--q", q],
+            &[&missing, "no such file"],
+        ),
+        fk(
+            "unreadable file",
+            &["--urdf", &i.folder, "--q", q],
+            &[&i.folder],
+        ),
+        fk(
+            "wrong format",
+            &["--urdf", &i.garbage, "--q", q],
+            &[&i.garbage, "utf-8"],
+        ),
+        fk(
+            "empty input",
+            &["--urdf", &i.empty, "--q", q],
+            &[&i.empty, "not a valid URDF"],
+        ),
+        fk(
+            "cycle",
+            &["--urdf", &cycle, "--link", "a", "--q", "0"],
+            &[&cycle, "cycle"],
+        ),
+        fk(
+            "unknown joint type",
+            &["--urdf", &floating, "--link", "a", "--q", "0"],
+            &[&floating, "type floating"],
+        ),
+        fk(
+            "missing parent",
+            &["--urdf", &orphan, "--link", "a", "--q", "0"],
+            &[&orphan, "parent link \"x\""],
+        ),
+        fk(
+            "NaN origin",
+            &["--urdf", &nan_origin, "--link", "a", "--q", "0"],
+            &[&nan_origin, "not finite"],
+        ),
+        fk(
+            "unknown link",
+            &["--urdf", &urdf, "--link", "elbow", "--q", q],
+            &["no link \"elbow\""],
+        ),
+        fk(
+            "wrong size option",
+            &["--urdf", &urdf, "--q", "0,0"],
+            &["--q", "6 or 7"],
+        ),
+        fk(
+            "NaN option",
+            &["--urdf", &urdf, "--q", "0,nan,0.1,0,0,0"],
+            &["--q value 2", "NaN"],
+        ),
+        fk(
+            "out of limits",
+            &["--urdf", &urdf, "--q", "0,0,0.5,0,0,0"],
+            &["outer_insertion", "outside its limits"],
+        ),
+        fk(
+            "bad name",
+            &["--urdf", &urdf, "--q", "outer_yaw=0,elbow=1"],
+            &["elbow"],
+        ),
+        fk(
+            "no tip link",
+            &["--urdf", &plain, "--q", "0"],
+            &[&plain, "--link"],
+        ),
+        fk(
+            "no joint map for a recording",
+            &["--urdf", &plain, "--link", "b", "--file", &psm],
+            &[&plain, "--urdf-joints"],
+        ),
+        fk(
+            "bad joint map",
+            &["--urdf", &urdf, "--urdf-joints", "outer_yaw=nope", "--q", q],
+            &["--urdf-joints", "nope"],
+        ),
+        fk(
+            "conflicting options",
+            &["--urdf", &urdf, "--arm", "psm", "--q", q],
+            &["--urdf", "cannot be used with"],
+        ),
+        r(
+            "missing file",
+            &["--urdf", &missing],
+            &[&missing, "no such file"],
+        ),
+        r(
+            "missing file (mesh)",
+            &["--urdf", &missing_mesh],
+            &[
+                &missing_mesh,
+                "psm_tool_yaw_link",
+                "no_such_link.stl",
+                "does not exist",
+            ],
+        ),
+        r(
+            "absurd mesh scale",
+            &["--urdf", &huge_scale],
+            &[&huge_scale, "scale"],
+        ),
+        r(
+            "mesh that trips the loader (URDF)",
+            &["--urdf", &overrun],
+            &["overrun.dae", "mesh loader failed"],
+        ),
+        r(
+            "mesh that trips the loader (tool TOML)",
+            &["--tool", &tool_overrun],
+            &["overrun.dae", "mesh loader failed"],
+        ),
+        r(
+            "unknown link",
+            &["--urdf", &urdf, "--links", "elbow"],
+            &["--links", "elbow"],
+        ),
+        r(
+            "bad label",
+            &["--urdf", &urdf, "--links", "psm_tool_yaw_link=blade"],
+            &["--links", "blade"],
+        ),
+        r(
+            "bad option",
+            &["--urdf", &urdf, "--simplify-mm", "-1"],
+            &["--simplify-mm", "-1"],
+        ),
+        r(
+            "conflicting options",
+            &["--urdf", &urdf, "--tool", &tool_overrun],
+            &["--urdf", "--tool"],
+        ),
+        r(
+            "no joint map",
+            &["--urdf", &plain],
+            &[&plain, "outer_yaw", "--urdf-joints"],
+        ),
+        case(
+            "synth",
+            "missing file",
+            &[
+                "--out",
+                &s(&i.p("synth")),
+                "--videos",
+                "3",
+                "--frames",
+                "1",
+                "--size",
+                "64x64",
+                "--urdf",
+                &missing,
+            ],
+            &[&missing, "no such file"],
+            &[&i.p("synth")],
+        ),
+    ];
+    run_cases(&cases);
+}
+
 #[test]
 fn image_commands_refuse_bad_input() {
     let i = Inputs::new();

@@ -258,3 +258,65 @@ fn instruments_swap_through_the_dvrk_json_files() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!((v["tip_in_base"][0][3].as_f64().unwrap() - 0.022909).abs() < 1e-5);
 }
+
+/// `fk --urdf` on the shipped SurRoL PSM: the tool-tip link's pose in the URDF's root frame equals the DH chain's
+/// `measured_cp` (from `fk --arm psm`) composed with the two fixed transforms the kinematics tests state
+/// (`A`: the RCM 0.4864 m along the base's y; `B`: 10.2 mm along tip z and RotZ(π)), to the 2 µm by which the
+/// dVRK's literal 1.5708 differs from π/2; in dVRK order, by dVRK name and by URDF name alike.
+#[test]
+fn urdf_tip_link_equals_the_dh_tip_up_to_the_stated_transforms() {
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples/data/surrol/psm/psm.urdf")
+        .display()
+        .to_string();
+    let q = "0.3,-0.2,0.15,0.5,-0.4,0.6";
+    let pose = |args: &[&str], key: &str| -> Vec<Vec<f64>> {
+        let (code, out, err) = kinseg(args);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        serde_json::from_value(v[key].clone()).unwrap()
+    };
+    let dh = pose(&["fk", "--arm", "psm", "--q", q], "tip_in_base");
+    let by_order = pose(&["fk", "--urdf", &urdf, "--q", q], "link_in_root");
+    let by_dvrk_name = pose(
+        &[
+            "fk", "--urdf", &urdf, "--q",
+            "outer_yaw=0.3,outer_pitch=-0.2,outer_insertion=0.15,outer_roll=0.5,outer_wrist_pitch=-0.4,outer_wrist_yaw=0.6",
+        ],
+        "link_in_root",
+    );
+    let by_urdf_name = pose(
+        &[
+            "fk", "--urdf", &urdf, "--link", "psm_tool_tip_link", "--q",
+            "psm_yaw_joint=0.3,psm_pitch_back_joint=-0.2,psm_main_insertion_joint=0.15,psm_tool_roll_joint=0.5,\
+             psm_tool_pitch_joint=-0.4,psm_tool_yaw_joint=0.6,psm_tool_gripper2_joint=0",
+        ],
+        "link_in_root",
+    );
+    // Expected: A · T_dh · B with A = Trans(0, 0.4864, 0) and B = Trans(0, 0, 0.0102) · RotZ(π), by hand:
+    // rotation columns x, y flip sign; position = p + 0.0102 · z + (0, 0.4864, 0).
+    let mut expected = dh.clone();
+    for r in 0..3 {
+        expected[r][0] = -dh[r][0];
+        expected[r][1] = -dh[r][1];
+        expected[r][3] = dh[r][3] + 0.0102 * dh[r][2] + if r == 1 { 0.4864 } else { 0.0 };
+    }
+    for got in [&by_order, &by_dvrk_name, &by_urdf_name] {
+        for r in 0..4 {
+            for c in 0..4 {
+                // Positions to 3 µm, rotation entries to 3e-5 (the 1.8e-5 rad orientation residual).
+                let tol = if c == 3 { 3e-6 } else { 3e-5 };
+                assert!(
+                    (got[r][c] - expected[r][c]).abs() < tol,
+                    "[{r}][{c}]: {got:?} vs {expected:?}"
+                );
+            }
+        }
+    }
+    // A recording: one pose per step.
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/psm1.txt");
+    let (code, out, err) = kinseg(&["fk", "--urdf", &urdf, "--file", &file.display().to_string()]);
+    assert_eq!(code, 0, "{err}");
+    let poses: Vec<Vec<Vec<f64>>> = serde_json::from_str(&out).unwrap();
+    assert_eq!(poses.len(), 60);
+}

@@ -241,3 +241,60 @@ fn other_bad_inputs_exit_2() {
     assert_eq!(code, 2);
     assert!(err.contains("baseline_m"), "{err}");
 }
+
+/// `render --urdf`: the SurRoL PSM's own meshes, with part labels from the link names (shaft 10, wrist 20,
+/// jaws 30), byte-identical reruns, and a link selection that draws only the jaws.
+#[test]
+fn renders_a_urdf_robot_with_part_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples/data/surrol/psm/psm.urdf")
+        .display()
+        .to_string();
+    let p1 = write(d, "psm1.txt", &psm_matrix(PSM1, 3, 0.02));
+    let p2 = write(d, "psm2.txt", &psm_matrix(PSM2, 3, -0.02));
+    let camera = write(d, "camera.toml", SMALL_CAMERA);
+    let run = |out: &str, extra: &[&str]| {
+        let o = d.join(out).display().to_string();
+        let mut args = vec![
+            "render", "--psm1", &p1, "--psm2", &p2, "--camera", &camera, "--urdf", &urdf, "--out",
+            &o,
+        ];
+        args.extend_from_slice(extra);
+        let (code, _, err) = kinseg(&args);
+        assert_eq!(code, 0, "{err}");
+        d.join(out)
+    };
+    let a = run("a", &["--parts"]);
+    let b = run("b", &["--parts"]);
+    let jaws = run(
+        "jaws",
+        &["--links", "psm_tool_gripper1_link,psm_tool_gripper2_link"],
+    );
+    for k in 0..3 {
+        let name = format!("{k:03}.png");
+        assert_eq!(
+            std::fs::read(a.join(&name)).unwrap(),
+            std::fs::read(b.join(&name)).unwrap()
+        );
+        let labels = image::open(a.join("parts").join(&name))
+            .unwrap()
+            .into_luma8();
+        for value in [10u8, 20, 30] {
+            assert!(
+                labels.pixels().any(|p| p.0[0] == value),
+                "{name}: no label {value}"
+            );
+        }
+        let mask = image::open(a.join(&name)).unwrap().into_luma8();
+        let jaw_mask = image::open(jaws.join(&name)).unwrap().into_luma8();
+        let count = |m: &image::GrayImage| m.pixels().filter(|p| p.0[0] == 255).count();
+        // Only the jaws: a strict, non-empty subset of the whole tool's pixels.
+        assert!(count(&jaw_mask) > 0 && count(&jaw_mask) < count(&mask) / 4);
+        assert!(jaw_mask
+            .pixels()
+            .zip(mask.pixels())
+            .all(|(j, m)| j.0[0] == 0 || m.0[0] == 255));
+    }
+}

@@ -98,3 +98,83 @@ fn bad_options_exit_2() {
     assert_eq!(code, 2);
     assert!(err.contains("file/d: cannot write"), "{err}");
 }
+
+/// `synth --urdf` draws the dataset with the URDF's meshes and kinematics, and `render --urdf` with the same
+/// description reproduces its `simulation/` masks exactly.
+#[test]
+fn a_urdf_dataset_is_reproduced_by_render_urdf() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let urdf =
+        s(&std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("examples/data/surrol/psm/psm.urdf"));
+    let (code, _, err) = kinseg(&[
+        "synth",
+        "--out",
+        &s(&data),
+        "--videos",
+        "3",
+        "--frames",
+        "4",
+        "--size",
+        "160x128",
+        "--seed",
+        "5",
+        "--urdf",
+        &urdf,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = data.join("video01");
+    let out = dir.path().join("render");
+    let (code, _, err) = kinseg(&[
+        "render",
+        "--psm1",
+        &s(&v.join("kinematics/psm1.txt")),
+        "--psm2",
+        &s(&v.join("kinematics/psm2.txt")),
+        "--rig",
+        &s(&v.join("rig.toml")),
+        "--camera",
+        &s(&v.join("camera.toml")),
+        "--layout",
+        "joints-by-rows",
+        "--urdf",
+        &urdf,
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let mut differs_from_procedural = false;
+    for f in 0..4 {
+        let name = format!("{f:03}.png");
+        let rendered = image::open(out.join(&name)).unwrap().into_luma8();
+        let stored = image::open(v.join("simulation").join(&name))
+            .unwrap()
+            .into_luma8();
+        assert!(
+            rendered == stored,
+            "{name}: render --urdf differs from simulation/"
+        );
+        assert!(rendered.pixels().any(|p| p.0[0] == 255), "{name}: no tool");
+        // The procedural tool on the same kinematics gives other masks: the URDF really was used.
+        let plain = dir.path().join("plain");
+        let (code, _, err) = kinseg(&[
+            "render",
+            "--psm1",
+            &s(&v.join("kinematics/psm1.txt")),
+            "--psm2",
+            &s(&v.join("kinematics/psm2.txt")),
+            "--rig",
+            &s(&v.join("rig.toml")),
+            "--camera",
+            &s(&v.join("camera.toml")),
+            "--layout",
+            "joints-by-rows",
+            "--out",
+            &s(&plain),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        differs_from_procedural |= image::open(plain.join(&name)).unwrap().into_luma8() != stored;
+    }
+    assert!(differs_from_procedural);
+}

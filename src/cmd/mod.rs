@@ -13,3 +13,4 @@ pub mod shard;
 pub mod smoke;
 pub mod synth;
 pub mod train;
+pub mod urdf_args;

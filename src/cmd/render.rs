@@ -6,7 +6,8 @@
 //! axis goes to `depth/NNN.png` as 16-bit PNG in units of 0.1 mm (value · 1e-4 = metres, 0 = no tool).
 //!
 //! Defaults: the rig of SPEC §2 (dVRK simulated set-up joints), the 720×576 camera with a 60° horizontal field of
-//! view, the procedural Large Needle Driver. Without `--ecm` the camera stays where the rig puts it. Frames are
+//! view, the procedural Large Needle Driver on the dVRK's DH chain; with `--urdf` the kinematics and the meshes of a
+//! robot description instead. Without `--ecm` the camera stays where the rig puts it. Frames are
 //! rendered in parallel; the same inputs give byte-identical files.
 
 use std::path::{Path, PathBuf};
@@ -15,11 +16,12 @@ use std::sync::Arc;
 use anyhow::{bail, Context};
 
 use super::shard::ShardArgs;
+use super::urdf_args::UrdfToolArgs;
 use clap::Args;
 use image::{ImageBuffer, ImageFormat, Luma};
 use kinseg_kinematics::readers::matrix::Layout;
 use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, JointTrajectory, Psm, Rig};
+use kinseg_kinematics::{ArmKind, ArmKinematics, JointTrajectory, Psm, Rig};
 use kinseg_render::{
     render_steps_par, Camera, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder,
     StereoView, ToolModel,
@@ -75,6 +77,8 @@ pub struct RenderArgs {
     #[arg(long)]
     skip_existing: bool,
     #[command(flatten)]
+    urdf: UrdfToolArgs,
+    #[command(flatten)]
     shard: ShardArgs,
 }
 
@@ -90,24 +94,34 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         Some(p) => Rig::from_toml_file(p)?,
         None => Rig::default(),
     };
-    let model = match &args.tool {
-        Some(p) => ToolModel::from_toml_file(p)?,
-        None => ToolModel::large_needle_driver(),
-    };
+    if args.urdf.urdf.is_some() && args.tool.is_some() {
+        bail!("--urdf and --tool both describe the instrument: give one");
+    }
+    let (arm, model): (Arc<dyn ArmKinematics>, Arc<ToolModel>) =
+        match (args.urdf.load()?, &args.tool) {
+            (Some(urdf), _) => (Arc::new(urdf.arm), urdf.model),
+            (None, Some(p)) => (
+                Arc::new(Psm::large_needle_driver()),
+                Arc::new(ToolModel::from_toml_file(p)?),
+            ),
+            (None, None) => (
+                Arc::new(Psm::large_needle_driver()),
+                Arc::new(ToolModel::large_needle_driver()),
+            ),
+        };
     let options = RasterOptions {
         z_near_m: args.z_near_m,
         supersample: args.supersample,
         ..RasterOptions::default()
     };
     options.validate()?;
-    let psm = Psm::large_needle_driver();
 
     // Recordings, checked before anything is rendered.
     let mut arms: Vec<(&str, JointTrajectory)> = Vec::new();
     for (name, path) in [("PSM1", &args.psm1), ("PSM2", &args.psm2)] {
         if let Some(path) = path {
             let t = read_trajectory(path, ArmKind::Psm, layout)?;
-            t.check_psm(&psm, args.allow_out_of_limits)?;
+            t.check_psm(&*arm, args.allow_out_of_limits)?;
             arms.push((name, t));
         }
     }
@@ -142,7 +156,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     if num_steps == 0 {
         bail!("{}: no time steps to render", arms[0].1.source);
     }
-    let builder = SceneBuilder::new(rig, psm, Arc::new(model)).with_view(&camera, view)?;
+    let builder = SceneBuilder::new(rig, arm, model).with_view(&camera, view)?;
     builder
         .check_arms(arms.iter().map(|(n, _)| *n))
         .with_context(|| match &args.rig {

@@ -1,14 +1,16 @@
 //! `kinseg synth`: the synthetic dVRK dataset (see `kinseg_data::synth` for what it contains and how).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg_data::{generate, split_counts, KinematicError, SynthConfig, SynthJob};
+use kinseg_data::{generate, split_counts, KinematicError, SynthConfig, SynthJob, SynthRobot};
 
 use super::progress::progress_bar;
 use super::shard::ShardArgs;
+use super::urdf_args::UrdfToolArgs;
 
 /// Arguments of `kinseg synth`.
 #[derive(Debug, Args)]
@@ -39,6 +41,8 @@ pub struct SynthArgs {
     skip_existing: bool,
     #[command(flatten)]
     shard: ShardArgs,
+    #[command(flatten)]
+    urdf: UrdfToolArgs,
 }
 
 /// Parses `WIDTHxHEIGHT`.
@@ -65,7 +69,15 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
             bail!("{name} {v}: expected a non-negative number");
         }
     }
+    let robot = match args.urdf.load()? {
+        Some(urdf) => SynthRobot {
+            arm: Arc::new(urdf.arm),
+            model: urdf.model,
+        },
+        None => SynthRobot::default(),
+    };
     let cfg = SynthConfig {
+        robot,
         videos: args.videos,
         frames: args.frames,
         seed: args.seed,

@@ -16,4 +16,6 @@ pub use preprocess::{Crop, Preprocess, DVRK_SD_CROP, ENDOVIS_CROP};
 pub use smoke::{
     add_smoke, blend_smoke, cubic_upsample_into, fbm_noise, frame_seed, DEFAULT_ALPHA,
 };
-pub use synth::{generate, split_counts, KinematicError, SynthConfig, SynthJob, VideoSummary};
+pub use synth::{
+    generate, split_counts, KinematicError, SynthConfig, SynthJob, SynthRobot, VideoSummary,
+};

@@ -29,8 +29,9 @@ use image::{GrayImage, RgbImage};
 use kinseg_groundtruth::{
     write_gray_atomic, write_rgb_atomic, FolderJob, GreenScreen, GreenScreenParams,
 };
+use kinseg_kinematics::arm::clamp_to_limits as clamp_into_limits;
 use kinseg_kinematics::readers::matrix::{parse_matrix, Layout};
-use kinseg_kinematics::{ArmKind, Psm, Rig};
+use kinseg_kinematics::{ArmKind, ArmKinematics, Psm, Rig};
 use kinseg_render::{
     Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
 };
@@ -77,8 +78,27 @@ impl Default for KinematicError {
     }
 }
 
+/// The arm kinematics and instrument geometry a dataset is drawn with.
+#[derive(Debug, Clone)]
+pub struct SynthRobot {
+    /// Forward kinematics (the DH chain, a URDF arm, …).
+    pub arm: Arc<dyn ArmKinematics>,
+    /// The geometry drawn on it.
+    pub model: Arc<ToolModel>,
+}
+
+impl Default for SynthRobot {
+    /// The dVRK's DH chain with the procedural Large Needle Driver.
+    fn default() -> Self {
+        Self {
+            arm: Arc::new(Psm::large_needle_driver()),
+            model: Arc::new(ToolModel::large_needle_driver()),
+        }
+    }
+}
+
 /// What to generate.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct SynthConfig {
     /// Number of videos (≥ 3: at least one each for training, validation and test).
     pub videos: usize,
@@ -96,6 +116,8 @@ pub struct SynthConfig {
     pub error: KinematicError,
     /// Sensor noise amplitude (8-bit levels, uniform ±).
     pub sensor_noise: f32,
+    /// The robot drawn in the frames and the simulated masks.
+    pub robot: SynthRobot,
 }
 
 impl Default for SynthConfig {
@@ -110,6 +132,7 @@ impl Default for SynthConfig {
             frame_period_s: 0.15,
             error: KinematicError::default(),
             sensor_noise: 3.0,
+            robot: SynthRobot::default(),
         }
     }
 }
@@ -258,17 +281,12 @@ struct VideoPlan {
     seed: u64,
 }
 
-fn clamp_to_limits(psm: &Psm, q: &mut [f64; 7]) {
-    for (v, j) in q
-        .iter_mut()
-        .zip(psm.chain.joints().chain(std::iter::once(&psm.jaw)))
-    {
-        *v = v.clamp(j.lower, j.upper);
-    }
+fn clamp_to_limits(arm: &dyn ArmKinematics, q: &mut [f64; 7]) {
+    clamp_into_limits(arm, q);
     q[6] = q[6].max(0.0);
 }
 
-fn plan_video(cfg: &SynthConfig, index: usize, split: Split, psm: &Psm) -> VideoPlan {
+fn plan_video(cfg: &SynthConfig, index: usize, split: Split, psm: &dyn ArmKinematics) -> VideoPlan {
     let seed = mix(cfg.seed, index as u64 + 1);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let palette = PALETTES[index % PALETTES.len()];
@@ -533,7 +551,7 @@ fn render_frame(
     let mut cut = false;
     for (k, tool) in work.scene.tools.iter().enumerate() {
         let visible = work.per_tool[k].iter().any(|&v| v != 0);
-        let tip = true_builder.psm.jaw_tip_point(&tool.frames.tip);
+        let tip = true_builder.arm.jaw_tip_point(&tool.frames.tip);
         let tip_out = match cam.project(&tip) {
             Some([u, v]) => u < 0.0 || v < 0.0 || u >= w as f64 || v >= h as f64,
             None => true,
@@ -750,8 +768,8 @@ pub fn generate(
         )));
     }
     mkdir(out)?;
-    let psm = Psm::large_needle_driver();
-    let model = Arc::new(ToolModel::large_needle_driver());
+    let psm = Arc::clone(&cfg.robot.arm);
+    let model = Arc::clone(&cfg.robot.model);
     let cam = Camera::from_hfov(cfg.width, cfg.height, 60f64.to_radians())?;
     let mut entries = Vec::with_capacity(cfg.videos);
     let mut summaries = Vec::with_capacity(cfg.videos);
@@ -768,7 +786,7 @@ pub fn generate(
         if !job.owns(v) {
             continue;
         }
-        let plan = plan_video(cfg, v, split, &psm);
+        let plan = plan_video(cfg, v, split, &*psm);
         let dir = out.join(&plan.name);
         let dirs = (
             dir.join("frames"),
@@ -819,8 +837,8 @@ pub fn generate(
             ..plan
         };
         let true_builder =
-            SceneBuilder::new(plan.true_rig.clone(), psm.clone(), Arc::clone(&model));
-        let sim_builder = SceneBuilder::new(nominal_rig, psm.clone(), Arc::clone(&model));
+            SceneBuilder::new(plan.true_rig.clone(), Arc::clone(&psm), Arc::clone(&model));
+        let sim_builder = SceneBuilder::new(nominal_rig, Arc::clone(&psm), Arc::clone(&model));
         let mut rng = ChaCha8Rng::seed_from_u64(mix(plan.seed, 303));
         let green_capture = RgbImage::from_fn(cfg.width, cfg.height, |_, _| {
             image::Rgb(GREEN.map(|g| {

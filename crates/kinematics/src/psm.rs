@@ -6,7 +6,8 @@
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
-use crate::dh::{check_values, Joint, SerialChain};
+use crate::arm::ArmKinematics;
+use crate::dh::{Joint, SerialChain};
 use crate::error::{KinematicsError, Result};
 use crate::presets;
 
@@ -56,9 +57,9 @@ impl Psm {
         self.chain.dof()
     }
 
-    /// Accepted joint-vector lengths in words, for messages: `"6 or 7"`.
+    /// Accepted joint-vector lengths in words, for messages: `"6 or 7 (with the jaw)"`.
     pub fn accepted_counts(&self) -> String {
-        format!("{} or {} (with the jaw)", self.dof(), self.dof() + 1)
+        ArmKinematics::accepted_counts(self)
     }
 
     /// Checks a joint vector of `dof` values, or `dof + 1` with the jaw last: count, finiteness, limits.
@@ -69,21 +70,7 @@ impl Psm {
         allow_out_of_limits: bool,
         location: &dyn Fn(Option<usize>) -> String,
     ) -> Result<()> {
-        let n = self.dof();
-        if q.len() != n && q.len() != n + 1 {
-            return Err(KinematicsError::JointCount {
-                location: location(None),
-                arm: self.chain.name.clone(),
-                expected: self.accepted_counts(),
-                got: q.len(),
-            });
-        }
-        check_values(
-            self.chain.joints().chain(std::iter::once(&self.jaw)),
-            q,
-            allow_out_of_limits,
-            location,
-        )
+        ArmKinematics::check_joints(self, q, allow_out_of_limits, location)
     }
 
     /// The tip pose (`measured_cp`) in the base frame from the first `dof` values of `q` (a jaw value is ignored).

@@ -3,9 +3,9 @@
 
 use std::collections::BTreeMap;
 
+use crate::arm::ArmKinematics;
 use crate::dh::SerialChain;
 use crate::error::{KinematicsError, Result};
-use crate::psm::Psm;
 
 /// What kind of arm a trajectory belongs to: decides how many joint values a step holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -197,7 +197,7 @@ impl JointTrajectory {
     }
 
     /// Checks every step: finite values and (unless `allow_out_of_limits`) joint limits of `psm`.
-    pub fn check_psm(&self, psm: &Psm, allow_out_of_limits: bool) -> Result<()> {
+    pub fn check_psm(&self, psm: &dyn ArmKinematics, allow_out_of_limits: bool) -> Result<()> {
         for s in 0..self.num_steps() {
             let q = self.step(s).unwrap_or_default();
             psm.check_joints(q, allow_out_of_limits, &|j| {

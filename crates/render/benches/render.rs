@@ -21,9 +21,10 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use kinseg_kinematics::{Psm, Rig};
+use kinseg_kinematics::{Psm, Rig, UrdfArm, UrdfRobot};
 use kinseg_render::{
-    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
+    instrument_links, urdf_tool_model, Camera, MaskRenderer, RasterOptions, Rasteriser,
+    RenderTarget, Scene, SceneBuilder, ToolModel,
 };
 
 const PSM1_Q: [f64; 7] = [0.75, 0.0, 0.16, 0.3, 0.2, -0.1, 0.5];
@@ -104,5 +105,65 @@ fn bench_masks(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_masks);
+/// The SurRoL PSM's URDF (`examples/data/surrol`): its instrument links' own meshes on both arms, as shipped
+/// and simplified at 0.1 mm (vertex clustering, no vertex moves by more than 0.17 mm), plus the URDF scene build
+/// (forward kinematics of all 17 links per arm).
+fn bench_urdf(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/data/surrol/psm/psm.urdf");
+    let robot = match UrdfRobot::from_file(&path) {
+        Ok(r) => Arc::new(r),
+        Err(e) => panic!("urdf: {e}"),
+    };
+    let arm = match UrdfArm::dvrk_psm(Arc::clone(&robot)) {
+        Ok(a) => a,
+        Err(e) => panic!("arm: {e}"),
+    };
+    let links = instrument_links(&robot);
+    let camera = match Camera::default().resized(320, 256) {
+        Ok(c) => c,
+        Err(e) => panic!("camera: {e}"),
+    };
+    let mut mask = vec![0u8; camera.pixel_count()];
+    let mut r = match Rasteriser::new(RasterOptions::default()) {
+        Ok(r) => r,
+        Err(e) => panic!("rasteriser: {e}"),
+    };
+    let arms: &[(&str, &[f64])] = &[("PSM1", &PSM1_Q), ("PSM2", &PSM2_Q)];
+    let mut group = c.benchmark_group("urdf_two_tools");
+    group.throughput(Throughput::Elements(1));
+    for (label, simplify_m) in [
+        ("full", 0.0),
+        ("simplified_0.1mm", 1e-4),
+        ("simplified_0.15mm", 1.5e-4),
+        ("simplified_0.2mm", 2e-4),
+    ] {
+        let model = match urdf_tool_model(&robot, &links, None, simplify_m) {
+            Ok(m) => Arc::new(m),
+            Err(e) => panic!("model: {e}"),
+        };
+        let builder = SceneBuilder::new(Rig::default(), arm.clone(), model);
+        let scene = match builder.build(arms, None) {
+            Ok(s) => s,
+            Err(e) => panic!("scene: {e}"),
+        };
+        group.bench_function(format!("mask_320x256_{label}"), |b| {
+            b.iter(|| {
+                let mut t = RenderTarget::mask_only(&mut mask);
+                let _ = r.render(black_box(&scene), &camera, &mut t);
+            })
+        });
+        if simplify_m == 0.0 {
+            let mut s = Scene::default();
+            group.bench_function("scene_build", |bench| {
+                bench.iter(|| {
+                    let _ = builder.build_into(black_box(arms), None, &mut s);
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_masks, bench_urdf);
 criterion_main!(benches);

@@ -52,10 +52,12 @@ impl PartLabel {
     }
 }
 
-/// The frame a part is attached to: a DH frame of the PSM chain or a jaw blade's frame.
+/// The frame a part is attached to: one of the arm's frames (a DH frame of the PSM chain, or a URDF link) or a jaw
+/// blade's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum AttachFrame {
-    /// DH frame `k` (1-based: `Link(4)` is frame 4, the shaft's; `PsmFrames::links[k − 1]`).
+    /// Frame `k` of the arm, 1-based (`PsmFrames::links[k − 1]`): DH frame `k` for a DH chain (`Link(4)` is the
+    /// shaft's), URDF link `k − 1` in file order for a URDF arm.
     Link(u8),
     /// Jaw blade 1 (`frame6 · RotZ(+jaw/2)`, on the −x side) or 2 (`RotZ(−jaw/2)`, on +x).
     Blade(u8),
@@ -202,6 +204,50 @@ impl TriMesh {
             .map(|t| t.map(|i| remap[i as usize]))
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .collect();
+    }
+
+    /// The mesh simplified by vertex clustering on a grid of `cell_m`: the vertices in one grid cell merge into
+    /// their mean, triangles that collapse (two corners in one cell) or repeat another are dropped. Every vertex
+    /// moves by at most the cell's diagonal, `√3 · cell_m`, so the silhouette moves by at most that much.
+    pub fn simplified(&self, cell_m: f64) -> Self {
+        if !(cell_m.is_finite() && cell_m > 0.0) {
+            return self.clone();
+        }
+        let mut cell_of: HashMap<[i64; 3], u32> = HashMap::new();
+        let mut sums: Vec<(Vector3<f64>, f64)> = Vec::new();
+        let remap: Vec<u32> = self
+            .vertices_m
+            .iter()
+            .map(|p| {
+                let key = [p.x, p.y, p.z].map(|c| (c / cell_m).floor() as i64);
+                let i = *cell_of.entry(key).or_insert_with(|| {
+                    sums.push((Vector3::zeros(), 0.0));
+                    (sums.len() - 1) as u32
+                });
+                let s = &mut sums[i as usize];
+                s.0 += p.coords;
+                s.1 += 1.0;
+                i
+            })
+            .collect();
+        let vertices_m = sums.iter().map(|(sum, n)| Point3::from(sum / *n)).collect();
+        let mut seen = std::collections::HashSet::new();
+        let triangles = self
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| remap[i as usize]))
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+            .filter(|t| {
+                // The same corners in either winding draw the same pixels.
+                let mut key = *t;
+                key.sort_unstable();
+                seen.insert(key)
+            })
+            .collect();
+        Self {
+            vertices_m,
+            triangles,
+        }
     }
 
     /// True when every directed edge appears once and its reverse once: a closed, consistently wound surface.

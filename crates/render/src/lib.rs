@@ -28,6 +28,7 @@ pub mod geometry;
 pub mod raster;
 pub mod scene;
 pub mod tool_file;
+pub mod urdf;
 
 pub use batch::{render_steps_par, DepthImage, Outputs, RenderedFrame};
 pub use camera::{Camera, Distortion, StereoView};
@@ -36,3 +37,7 @@ pub use geometry::{AttachFrame, LndGeometry, Part, PartLabel, ToolModel, TriMesh
 pub use raster::{Downsample, MaskRenderer, RasterOptions, Rasteriser, RenderTarget};
 pub use scene::{Scene, SceneBuilder, SceneTool};
 pub use tool_file::load_mesh;
+pub use urdf::{
+    instrument_links, label_for_link, parse_link_selection, urdf_tool_model, LinkSelection,
+    UrdfTool, UrdfToolOptions,
+};

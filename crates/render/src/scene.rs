@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use kinseg_kinematics::{Psm, PsmFrames, Rig};
+use kinseg_kinematics::{ArmKinematics, PsmFrames, Rig};
 use nalgebra::Isometry3;
 
 use crate::camera::{Camera, StereoView};
@@ -16,7 +16,7 @@ use crate::geometry::{AttachFrame, ToolModel};
 pub struct SceneTool {
     /// Its geometry.
     pub model: Arc<ToolModel>,
-    /// Its frames **in the OpenCV camera frame** (x right, y down, z forward): `links[k − 1]` is DH frame `k`,
+    /// Its frames **in the OpenCV camera frame** (x right, y down, z forward): `links[k − 1]` is frame `k` (DH frame `k`, or URDF link `k − 1` in file order),
     /// `blades` the jaw blades. `tip` (`measured_cp`) is not drawn.
     pub frames: PsmFrames,
 }
@@ -44,8 +44,9 @@ pub struct Scene {
 pub struct SceneBuilder {
     /// Arm bases and camera.
     pub rig: Rig,
-    /// The PSM with its instrument's kinematics.
-    pub psm: Psm,
+    /// The PSM's kinematics with its instrument: the DH chain ([`kinseg_kinematics::Psm`]) or a URDF arm
+    /// ([`kinseg_kinematics::UrdfArm`]).
+    pub arm: Arc<dyn ArmKinematics>,
     /// The geometry drawn for every arm without an entry in `arm_models`.
     pub model: Arc<ToolModel>,
     /// Per-arm geometry overrides (`"PSM2"` → another instrument).
@@ -55,11 +56,12 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// A builder for the left view.
-    pub fn new(rig: Rig, psm: Psm, model: Arc<ToolModel>) -> Self {
+    /// A builder for the left view; `arm` is a [`kinseg_kinematics::Psm`], a [`kinseg_kinematics::UrdfArm`] or an
+    /// `Arc` of any [`ArmKinematics`].
+    pub fn new(rig: Rig, arm: impl ArmKinematics + 'static, model: Arc<ToolModel>) -> Self {
         Self {
             rig,
-            psm,
+            arm: Arc::new(arm),
             model,
             arm_models: BTreeMap::new(),
             view_from_left: Isometry3::identity(),
@@ -108,7 +110,7 @@ impl SceneBuilder {
                 scene.tools[i].model = Arc::clone(model);
             }
             let frames = &mut scene.tools[i].frames;
-            self.psm.frames_into(q, frames)?;
+            self.arm.frames_into(q, frames)?;
             for link in &mut frames.links {
                 *link = base * *link;
             }

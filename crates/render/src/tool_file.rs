@@ -21,6 +21,7 @@
 use std::path::{Path, PathBuf};
 
 use kinseg_kinematics::dh::isometry_from_rows;
+use kinseg_kinematics::guard::contain_panic;
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Deserialize;
 
@@ -34,8 +35,10 @@ pub fn load_mesh(path: &Path) -> Result<TriMesh> {
         path: path.to_path_buf(),
         message,
     };
-    let scene = mesh_loader::Loader::default()
-        .load_from_slice(&bytes, path)
+    // mesh-loader asserts on some malformed files (a COLLADA accessor whose count × stride overruns its
+    // float_array panics in 0.1.13): contained here, so a bad mesh is an error naming the file, never a crash.
+    let scene = contain_panic(|| mesh_loader::Loader::default().load_from_slice(&bytes, path))
+        .map_err(|panic| mesh_err(format!("the mesh loader failed on this file ({panic})")))?
         .map_err(|e| mesh_err(e.to_string()))?;
     let mut out = TriMesh::default();
     for m in &scene.meshes {

@@ -10,3 +10,4 @@ mod no_panic;
 mod readers_bag;
 mod readers_csv;
 mod rig;
+mod urdf;

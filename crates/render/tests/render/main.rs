@@ -7,3 +7,4 @@ mod common;
 mod files;
 mod golden;
 mod rig;
+mod urdf;
