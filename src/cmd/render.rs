@@ -156,7 +156,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     if num_steps == 0 {
         bail!("{}: no time steps to render", arms[0].1.source);
     }
-    let builder = SceneBuilder::new(rig, arm, model).with_view(&camera, view)?;
+    let builder = SceneBuilder::with_arm(rig, arm, model).with_view(&camera, view)?;
     builder
         .check_arms(arms.iter().map(|(n, _)| *n))
         .with_context(|| match &args.rig {

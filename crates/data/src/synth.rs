@@ -837,8 +837,8 @@ pub fn generate(
             ..plan
         };
         let true_builder =
-            SceneBuilder::new(plan.true_rig.clone(), Arc::clone(&psm), Arc::clone(&model));
-        let sim_builder = SceneBuilder::new(nominal_rig, Arc::clone(&psm), Arc::clone(&model));
+            SceneBuilder::with_arm(plan.true_rig.clone(), Arc::clone(&psm), Arc::clone(&model));
+        let sim_builder = SceneBuilder::with_arm(nominal_rig, Arc::clone(&psm), Arc::clone(&model));
         let mut rng = ChaCha8Rng::seed_from_u64(mix(plan.seed, 303));
         let green_capture = RgbImage::from_fn(cfg.width, cfg.height, |_, _| {
             image::Rgb(GREEN.map(|g| {

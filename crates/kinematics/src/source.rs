@@ -16,6 +16,18 @@ pub enum ArmKind {
     Ecm,
 }
 
+/// The dVRK's PSM joint names, in its order (the jaw last): `measured_js` names of dVRK 2.x, and the names
+/// [`crate::urdf_arm::DvrkJointMap`] maps onto a URDF's joints.
+pub const DVRK_PSM_JOINTS: [&str; 7] = [
+    "outer_yaw",
+    "outer_pitch",
+    "outer_insertion",
+    "outer_roll",
+    "outer_wrist_pitch",
+    "outer_wrist_yaw",
+    "jaw",
+];
+
 impl ArmKind {
     /// The accepted numbers of values per time step.
     pub fn accepted_counts(self) -> &'static [usize] {
@@ -48,15 +60,7 @@ impl ArmKind {
     /// The default joint names (dVRK 2.x `measured_js` names; the PSM's jaw last).
     pub fn joint_names(self) -> &'static [&'static str] {
         match self {
-            Self::Psm => &[
-                "outer_yaw",
-                "outer_pitch",
-                "outer_insertion",
-                "outer_roll",
-                "outer_wrist_pitch",
-                "outer_wrist_yaw",
-                "jaw",
-            ],
+            Self::Psm => &DVRK_PSM_JOINTS,
             Self::Ecm => &["yaw", "pitch", "insertion", "roll"],
         }
     }

@@ -27,18 +27,8 @@ use crate::arm::ArmKinematics;
 use crate::dh::{Joint, JointKind};
 use crate::error::{KinematicsError, Result};
 use crate::psm::{Psm, PsmFrames};
+pub use crate::source::DVRK_PSM_JOINTS;
 use crate::urdf::{UrdfJointKind, UrdfRobot};
-
-/// The dVRK's PSM joint names, in its order (the jaw last).
-pub const DVRK_PSM_JOINTS: [&str; 7] = [
-    "outer_yaw",
-    "outer_pitch",
-    "outer_insertion",
-    "outer_roll",
-    "outer_wrist_pitch",
-    "outer_wrist_yaw",
-    "jaw",
-];
 
 /// URDF joint names the dVRK's descriptions use for each dVRK joint (matched whole, or after a `_`/`/` prefix),
 /// with the factor `urdf value = factor · dVRK value`.

@@ -16,8 +16,8 @@ use crate::geometry::{AttachFrame, ToolModel};
 pub struct SceneTool {
     /// Its geometry.
     pub model: Arc<ToolModel>,
-    /// Its frames **in the OpenCV camera frame** (x right, y down, z forward): `links[k − 1]` is frame `k` (DH frame `k`, or URDF link `k − 1` in file order),
-    /// `blades` the jaw blades. `tip` (`measured_cp`) is not drawn.
+    /// Its frames **in the OpenCV camera frame** (x right, y down, z forward): `links[k − 1]` is frame `k` (DH
+    /// frame `k`, or URDF link `k − 1` in file order), `blades` the jaw blades. `tip` (`measured_cp`) is not drawn.
     pub frames: PsmFrames,
 }
 
@@ -56,12 +56,17 @@ pub struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// A builder for the left view; `arm` is a [`kinseg_kinematics::Psm`], a [`kinseg_kinematics::UrdfArm`] or an
-    /// `Arc` of any [`ArmKinematics`].
+    /// A builder for the left view; `arm` is a [`kinseg_kinematics::Psm`], a [`kinseg_kinematics::UrdfArm`] or any
+    /// other [`ArmKinematics`].
     pub fn new(rig: Rig, arm: impl ArmKinematics + 'static, model: Arc<ToolModel>) -> Self {
+        Self::with_arm(rig, Arc::new(arm), model)
+    }
+
+    /// [`SceneBuilder::new`] for an arm already shared (several builders, threads).
+    pub fn with_arm(rig: Rig, arm: Arc<dyn ArmKinematics>, model: Arc<ToolModel>) -> Self {
         Self {
             rig,
-            arm: Arc::new(arm),
+            arm,
             model,
             arm_models: BTreeMap::new(),
             view_from_left: Isometry3::identity(),

@@ -265,21 +265,3 @@ fn a_mesh_that_trips_the_loader_is_an_error_not_a_panic() {
         "{e}"
     );
 }
-
-#[test]
-fn zz_closed() {
-    let robot = surrol();
-    let links = instrument_links(&robot);
-    for cell in [0.0, 1e-4, 2e-4] {
-        let m = urdf_tool_model(&robot, &links, None, cell).unwrap();
-        for p in m.parts() {
-            println!(
-                "{cell} {} closed={} tris={} verts={}",
-                p.name,
-                p.is_closed(),
-                p.mesh().triangles.len(),
-                p.mesh().vertices_m.len()
-            );
-        }
-    }
-}
