@@ -7,6 +7,36 @@ mod common;
 
 use common::{kinseg, s};
 
+/// `kinseg render` on a synthetic video's own kinematics, rig and camera files (7×N matrices named by their
+/// layout, as the manifest does), into `out`, with `extra` options.
+fn render_video(v: &std::path::Path, out: &std::path::Path, extra: &[&str]) {
+    let files = [
+        s(&v.join("kinematics/psm1.txt")),
+        s(&v.join("kinematics/psm2.txt")),
+        s(&v.join("rig.toml")),
+        s(&v.join("camera.toml")),
+        s(out),
+    ];
+    let mut args = vec![
+        "render",
+        "--psm1",
+        &files[0],
+        "--psm2",
+        &files[1],
+        "--rig",
+        &files[2],
+        "--camera",
+        &files[3],
+        "--layout",
+        "joints-by-rows",
+        "--out",
+        &files[4],
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = kinseg(&args);
+    assert_eq!(code, 0, "{}: {err}", v.display());
+}
+
 #[test]
 fn render_reproduces_the_simulated_masks_of_every_video() {
     let dir = tempfile::tempdir().unwrap();
@@ -30,24 +60,7 @@ fn render_reproduces_the_simulated_masks_of_every_video() {
     for video in ["video01", "video02", "video03"] {
         let v = data.join(video);
         let out = dir.path().join(format!("render_{video}"));
-        let (code, _, err) = kinseg(&[
-            "render",
-            "--psm1",
-            &s(&v.join("kinematics/psm1.txt")),
-            "--psm2",
-            &s(&v.join("kinematics/psm2.txt")),
-            "--ecm",
-            &s(&v.join("kinematics/ecm.txt")),
-            "--rig",
-            &s(&v.join("rig.toml")),
-            "--camera",
-            &s(&v.join("camera.toml")),
-            "--layout",
-            "joints-by-rows",
-            "--out",
-            &s(&out),
-        ]);
-        assert_eq!(code, 0, "{video}: {err}");
+        render_video(&v, &out, &["--ecm", &s(&v.join("kinematics/ecm.txt"))]);
         for f in 0..7 {
             let name = format!("{f:03}.png");
             let rendered = image::open(out.join(&name)).unwrap().into_luma8();
@@ -126,24 +139,10 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
     assert_eq!(code, 0, "{err}");
     let v = data.join("video01");
     let out = dir.path().join("render");
-    let (code, _, err) = kinseg(&[
-        "render",
-        "--psm1",
-        &s(&v.join("kinematics/psm1.txt")),
-        "--psm2",
-        &s(&v.join("kinematics/psm2.txt")),
-        "--rig",
-        &s(&v.join("rig.toml")),
-        "--camera",
-        &s(&v.join("camera.toml")),
-        "--layout",
-        "joints-by-rows",
-        "--urdf",
-        &urdf,
-        "--out",
-        &s(&out),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    render_video(&v, &out, &["--urdf", &urdf]);
+    // The procedural tool on the same kinematics gives other masks: the URDF really was used.
+    let plain = dir.path().join("plain");
+    render_video(&v, &plain, &[]);
     let mut differs_from_procedural = false;
     for f in 0..4 {
         let name = format!("{f:03}.png");
@@ -156,24 +155,6 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
             "{name}: render --urdf differs from simulation/"
         );
         assert!(rendered.pixels().any(|p| p.0[0] == 255), "{name}: no tool");
-        // The procedural tool on the same kinematics gives other masks: the URDF really was used.
-        let plain = dir.path().join("plain");
-        let (code, _, err) = kinseg(&[
-            "render",
-            "--psm1",
-            &s(&v.join("kinematics/psm1.txt")),
-            "--psm2",
-            &s(&v.join("kinematics/psm2.txt")),
-            "--rig",
-            &s(&v.join("rig.toml")),
-            "--camera",
-            &s(&v.join("camera.toml")),
-            "--layout",
-            "joints-by-rows",
-            "--out",
-            &s(&plain),
-        ]);
-        assert_eq!(code, 0, "{err}");
         differs_from_procedural |= image::open(plain.join(&name)).unwrap().into_luma8() != stored;
     }
     assert!(differs_from_procedural);
