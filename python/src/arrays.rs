@@ -149,14 +149,15 @@ pub fn f64_rows(
     })
 }
 
-/// A numpy array of element type `T`, C-contiguous, with its shape checked by the caller.
-pub fn typed_array<'py, T: Element>(
+/// `obj` (argument `arg`) as a numpy array of element type `T`, or the `TypeError` naming the dtype and
+/// `expected_shape`.
+fn untyped_of<'a, 'py, T: Element>(
     py: Python<'py>,
     arg: &str,
-    obj: &Bound<'py, PyAny>,
+    obj: &'a Bound<'py, PyAny>,
     dtype_name: &str,
     expected_shape: &str,
-) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+) -> PyResult<&'a Bound<'py, PyUntypedArray>> {
     let Ok(untyped) = obj.cast::<PyUntypedArray>() else {
         return Err(PyTypeError::new_err(format!(
             "{arg}: expected a numpy array of dtype {dtype_name} and shape {expected_shape}, got {}",
@@ -169,6 +170,18 @@ pub fn typed_array<'py, T: Element>(
             describe(obj)
         )));
     }
+    Ok(untyped)
+}
+
+/// A numpy array of element type `T`, C-contiguous, with its shape checked by the caller.
+pub fn typed_array<'py, T: Element>(
+    py: Python<'py>,
+    arg: &str,
+    obj: &Bound<'py, PyAny>,
+    dtype_name: &str,
+    expected_shape: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let untyped = untyped_of::<T>(py, arg, obj, dtype_name, expected_shape)?;
     let array = if untyped.is_c_contiguous() {
         obj.clone()
     } else {
@@ -302,7 +315,7 @@ pub fn stack_of(arg: &str, shape: &[usize], channels: usize) -> PyResult<Stack> 
 
 /// A new zeroed numpy array of `shape` for a result (numpy's `zeros`, so a result too large for memory raises
 /// `MemoryError` instead of aborting), to be filled in place.
-pub fn zeros<'py, T: Element>(
+fn zeros<'py, T: Element>(
     py: Python<'py>,
     shape: &[usize],
     dtype_name: &str,
@@ -327,25 +340,14 @@ pub fn into_array<'py, T: Element>(
 }
 
 /// The caller's `out=` array: dtype `T`, exactly `shape`, C-contiguous, writeable.
-pub fn out_array<'py, T: Element>(
+fn out_array<'py, T: Element>(
     py: Python<'py>,
     obj: &Bound<'py, PyAny>,
     dtype_name: &str,
     shape: &[usize],
 ) -> PyResult<PyReadwriteArrayDyn<'py, T>> {
     let expected = shape_text(shape);
-    let Ok(untyped) = obj.cast::<PyUntypedArray>() else {
-        return Err(PyTypeError::new_err(format!(
-            "out: expected a numpy array of dtype {dtype_name} and shape {expected}, got {}",
-            describe(obj)
-        )));
-    };
-    if !untyped.dtype().is_equiv_to(&numpy::dtype::<T>(py)) {
-        return Err(PyTypeError::new_err(format!(
-            "out: expected dtype {dtype_name} (shape {expected}), got {}",
-            describe(obj)
-        )));
-    }
+    let untyped = untyped_of::<T>(py, "out", obj, dtype_name, &expected)?;
     if untyped.shape() != shape {
         return Err(PyValueError::new_err(format!(
             "out: expected shape {expected}, got {}",
@@ -365,4 +367,60 @@ pub fn out_array<'py, T: Element>(
             "out: cannot be written ({e}): it must be writeable and not also an input"
         ))
     })
+}
+
+/// Fills the data of a writeable borrow with `fill`, the GIL released; `arg` names the array in messages.
+fn fill_in_place<T, F>(
+    py: Python<'_>,
+    arg: &str,
+    target: &mut PyReadwriteArrayDyn<'_, T>,
+    fill: F,
+) -> PyResult<()>
+where
+    T: Element + Send,
+    F: FnOnce(&mut [T]) -> PyResult<()> + Send,
+{
+    let slice = target
+        .as_slice_mut()
+        .map_err(|e| PyValueError::new_err(format!("{arg}: {e}")))?;
+    py.detach(|| fill(slice))
+}
+
+/// A new zeroed result of `shape` ([`zeros`]), filled in place by `fill` with the GIL released.
+pub fn new_result<'py, T, F>(
+    py: Python<'py>,
+    shape: &[usize],
+    dtype_name: &str,
+    fill: F,
+) -> PyResult<Bound<'py, PyArrayDyn<T>>>
+where
+    T: Element + Send,
+    F: FnOnce(&mut [T]) -> PyResult<()> + Send,
+{
+    let array = zeros::<T>(py, shape, dtype_name)?;
+    fill_in_place(py, "result", &mut array.readwrite(), fill)?;
+    Ok(array)
+}
+
+/// The result of a call with an `out=` argument: the caller's `out` array ([`out_array`]: dtype `T`, exactly
+/// `shape`) or else a new zeroed one, filled in place by `fill` with the GIL released.
+pub fn fill_result<'py, T, F>(
+    py: Python<'py>,
+    out: Option<&Bound<'py, PyAny>>,
+    dtype_name: &str,
+    shape: &[usize],
+    fill: F,
+) -> PyResult<Bound<'py, PyAny>>
+where
+    T: Element + Send,
+    F: FnOnce(&mut [T]) -> PyResult<()> + Send,
+{
+    match out {
+        Some(obj) => {
+            let mut target = out_array::<T>(py, obj, dtype_name, shape)?;
+            fill_in_place(py, "out", &mut target, fill)?;
+            Ok(obj.clone())
+        }
+        None => Ok(new_result(py, shape, dtype_name, fill)?.into_any()),
+    }
 }

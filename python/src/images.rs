@@ -14,7 +14,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyString, PyTuple};
 
 use crate::arrays::{
-    into_array, out_array, readonly, shape_text, slice_of, stack_of, typed_array, zeros, Stack,
+    fill_result, into_array, new_result, readonly, shape_text, slice_of, stack_of, typed_array,
+    Stack,
 };
 use crate::errors::{value_error, PyResultExt};
 use crate::par::{for_each_chunk, Threads};
@@ -127,28 +128,7 @@ pub fn groundtruth<'py>(
         )
         .map_err(|e| e.into_py())
     };
-    let shape = st.shape_with(1);
-    match out {
-        Some(obj) => {
-            let mut target = out_array::<u8>(py, obj, "uint8", &shape)?;
-            let slice = target
-                .as_slice_mut()
-                .map_err(|e| value_error(format!("out: {e}")))?;
-            py.detach(|| work(slice))?;
-            Ok(obj.clone())
-        }
-        None => {
-            let array = zeros::<u8>(py, &shape, "uint8")?;
-            {
-                let mut target = array.readwrite();
-                let slice = target
-                    .as_slice_mut()
-                    .map_err(|e| value_error(format!("result: {e}")))?;
-                py.detach(|| work(slice))?;
-            }
-            Ok(array.into_any())
-        }
-    }
+    fill_result(py, out, "uint8", &st.shape_with(1), work)
 }
 
 /// The `names=` of `smoke`: one per frame, or the index of each frame.
@@ -213,12 +193,7 @@ pub fn smoke<'py>(
     let px = slice_of("frames", &ro)?;
     let len = st.image_len();
     let (w, h) = (st.width as u32, st.height as u32);
-    let array = zeros::<u8>(py, &st.shape_with(3), "uint8")?;
-    let mut target = array.readwrite();
-    let data = target
-        .as_slice_mut()
-        .map_err(|e| value_error(format!("result: {e}")))?;
-    py.detach(|| {
+    new_result(py, &st.shape_with(3), "uint8", |data| {
         for_each_chunk(
             data,
             len,
@@ -235,9 +210,7 @@ pub fn smoke<'py>(
             },
         )
         .map_err(|e| e.into_py())
-    })?;
-    drop(target);
-    Ok(array)
+    })
 }
 
 /// The fBm smoke field of SPEC §4 for a ``height × width`` image, normalised to [0, 1]: ``float32``
@@ -414,12 +387,7 @@ impl PyPreprocess {
         if channels == 3 {
             shape.push(3);
         }
-        let array = zeros::<u8>(py, &shape, "uint8")?;
-        let mut target = array.readwrite();
-        let data = target
-            .as_slice_mut()
-            .map_err(|e| value_error(format!("result: {e}")))?;
-        py.detach(|| {
+        new_result(py, &shape, "uint8", |data| {
             for_each_chunk(
                 data,
                 out_len,
@@ -439,9 +407,7 @@ impl PyPreprocess {
                 },
             )
             .map_err(|e| e.into_py())
-        })?;
-        drop(target);
-        Ok(array)
+        })
     }
 }
 

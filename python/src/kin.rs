@@ -1,7 +1,7 @@
 //! Kinematics: `fk`, `Rig`, and the readers of recorded joint values (`Trajectory`).
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use kinseg_kinematics::dh::isometry_to_rows;
 use kinseg_kinematics::dvrk_json::ecm_from_dvrk_json;
@@ -41,6 +41,20 @@ fn parse_layout(layout: Option<&str>) -> PyResult<Option<Layout>> {
         .map(str::parse::<Layout>)
         .transpose()
         .py_for("layout")
+}
+
+/// The value of a `Rig(path)` / `Camera(path)` constructor: the TOML file `path`, read by `read` with the GIL
+/// released, or the default without a path.
+pub fn toml_or_default<T, E, R>(py: Python<'_>, path: Option<PathBuf>, read: R) -> PyResult<T>
+where
+    T: Default + Send,
+    E: std::error::Error + Send + 'static,
+    R: FnOnce(&Path) -> Result<T, E> + Send,
+{
+    match path {
+        Some(p) => py.detach(|| read(&p)).py(),
+        None => Ok(T::default()),
+    }
 }
 
 /// `q[i]` / `q[s, j]`: where a value of argument `arg` sits, for messages.
@@ -216,10 +230,7 @@ impl PyRig {
     #[new]
     #[pyo3(signature = (path = None))]
     fn new(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Self> {
-        let inner = match path {
-            Some(p) => py.detach(|| Rig::from_toml_file(&p)).py()?,
-            None => Rig::default(),
-        };
+        let inner = toml_or_default(py, path, Rig::from_toml_file)?;
         Ok(Self { inner })
     }
 
@@ -571,6 +582,24 @@ impl PyTrajectory {
     }
 }
 
+/// `read_matrix` / `read_trajectory`: the recording of `arm` in `path`, read by `read` with the GIL released.
+fn read_arm_file<E, R>(
+    py: Python<'_>,
+    path: &Path,
+    arm: &str,
+    layout: Option<&str>,
+    read: R,
+) -> PyResult<PyTrajectory>
+where
+    E: std::error::Error + Send + 'static,
+    R: FnOnce(&Path, ArmKind, Option<Layout>) -> Result<JointTrajectory, E> + Send,
+{
+    let kind = arm_kind(arm)?;
+    let layout = parse_layout(layout)?;
+    let t = py.detach(|| read(path, kind, layout)).py()?;
+    PyTrajectory::from_rust(py, &t)
+}
+
 /// Reads the paper's joint matrix (PSM ``7×N`` or ``6×N``, ECM ``4×N``; rows = joints, columns = time steps;
 /// ``N×7`` … is detected, a square matrix needs ``layout``).
 ///
@@ -593,10 +622,7 @@ pub fn read_matrix(
     arm: &str,
     layout: Option<&str>,
 ) -> PyResult<PyTrajectory> {
-    let kind = arm_kind(arm)?;
-    let layout = parse_layout(layout)?;
-    let t = py.detach(|| rust_read_matrix(&path, kind, layout)).py()?;
-    PyTrajectory::from_rust(py, &t)
+    read_arm_file(py, &path, arm, layout, rust_read_matrix)
 }
 
 /// Reads a CSV export of a dVRK ``measured_js`` topic (a header row with ``position*`` columns, keyed by
@@ -611,9 +637,7 @@ pub fn read_matrix(
 #[pyfunction]
 #[pyo3(signature = (path, arm = "psm"))]
 pub fn read_csv(py: Python<'_>, path: PathBuf, arm: &str) -> PyResult<PyTrajectory> {
-    let kind = arm_kind(arm)?;
-    let t = py.detach(|| rust_read_csv(&path, kind)).py()?;
-    PyTrajectory::from_rust(py, &t)
+    read_arm_file(py, &path, arm, None, |p, kind, _| rust_read_csv(p, kind))
 }
 
 /// Reads one arm's recording, choosing the reader by extension as ``kinseg fk --file`` and ``kinseg render``
@@ -626,12 +650,7 @@ pub fn read_trajectory(
     arm: &str,
     layout: Option<&str>,
 ) -> PyResult<PyTrajectory> {
-    let kind = arm_kind(arm)?;
-    let layout = parse_layout(layout)?;
-    let t = py
-        .detach(|| rust_read_trajectory(&path, kind, layout))
-        .py()?;
-    PyTrajectory::from_rust(py, &t)
+    read_arm_file(py, &path, arm, layout, rust_read_trajectory)
 }
 
 /// Reads a ROS1 bag of dVRK joint topics (dVRK 1.4 to 2.x names), every arm aligned on one time grid.

@@ -8,7 +8,7 @@ use kinseg_metrics::{
     Summary, Threshold, WilcoxonMethod,
 };
 use numpy::prelude::*;
-use numpy::{PyArrayDyn, PyUntypedArray};
+use numpy::{Element, PyArrayDyn, PyUntypedArray};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -161,6 +161,35 @@ fn count_frames(
     Ok(counts)
 }
 
+/// `pred`'s values, refused unless each is a probability in [0, 1].
+fn probabilities<T: Copy + Into<f64> + std::fmt::Display>(s: &[T]) -> PyResult<&[T]> {
+    if let Some(i) = s.iter().position(|&v| !(0.0..=1.0).contains(&v.into())) {
+        return Err(value_error(format!(
+            "pred: value {} at flat index {i} is not a probability in [0, 1]",
+            s[i]
+        )));
+    }
+    Ok(s)
+}
+
+/// Counts the frames of the `pred` array `a`, read in place: `as_pred` makes its data a prediction (checking
+/// it), `count` counts it with the GIL released.
+fn count_in_place<T, P, C>(
+    py: Python<'_>,
+    a: &Bound<'_, PyArrayDyn<T>>,
+    as_pred: P,
+    count: C,
+) -> PyResult<Vec<Confusion>>
+where
+    T: Element,
+    P: FnOnce(&[T]) -> PyResult<PredSlice<'_>>,
+    C: Fn(&PredSlice<'_>) -> PyResult<Vec<Confusion>> + Sync,
+{
+    let ro = readonly("pred", a)?;
+    let p = as_pred(slice_of("pred", &ro)?)?;
+    py.detach(|| count(&p))
+}
+
 enum PredSlice<'a> {
     Bytes(&'a [u8]),
     Bool(&'a [bool]),
@@ -218,41 +247,12 @@ pub fn eval<'py>(
         .unwrap_or_else(|| (0..st.n).map(|k| format!("{k:0digits$}")).collect());
     let gt_ro = readonly("gt", &gt)?;
     let gt_px = slice_of("gt", &gt_ro)?;
+    let count = |p: &PredSlice<'_>| count_frames(p, gt_px, st, threshold, threads);
     let counts = match &pred {
-        Pred::Bytes(a) => {
-            let ro = readonly("pred", a)?;
-            let p = PredSlice::Bytes(slice_of("pred", &ro)?);
-            py.detach(|| count_frames(&p, gt_px, st, threshold, threads))?
-        }
-        Pred::Bool(a) => {
-            let ro = readonly("pred", a)?;
-            let p = PredSlice::Bool(slice_of("pred", &ro)?);
-            py.detach(|| count_frames(&p, gt_px, st, threshold, threads))?
-        }
-        Pred::F32(a) => {
-            let ro = readonly("pred", a)?;
-            let s = slice_of("pred", &ro)?;
-            if let Some(i) = s.iter().position(|v| !(0.0..=1.0).contains(v)) {
-                return Err(value_error(format!(
-                    "pred: value {} at flat index {i} is not a probability in [0, 1]",
-                    s[i]
-                )));
-            }
-            let p = PredSlice::F32(s);
-            py.detach(|| count_frames(&p, gt_px, st, threshold, threads))?
-        }
-        Pred::F64(a) => {
-            let ro = readonly("pred", a)?;
-            let s = slice_of("pred", &ro)?;
-            if let Some(i) = s.iter().position(|v| !(0.0..=1.0).contains(v)) {
-                return Err(value_error(format!(
-                    "pred: value {} at flat index {i} is not a probability in [0, 1]",
-                    s[i]
-                )));
-            }
-            let p = PredSlice::F64(s);
-            py.detach(|| count_frames(&p, gt_px, st, threshold, threads))?
-        }
+        Pred::Bytes(a) => count_in_place(py, a, |s| Ok(PredSlice::Bytes(s)), count)?,
+        Pred::Bool(a) => count_in_place(py, a, |s| Ok(PredSlice::Bool(s)), count)?,
+        Pred::F32(a) => count_in_place(py, a, |s| probabilities(s).map(PredSlice::F32), count)?,
+        Pred::F64(a) => count_in_place(py, a, |s| probabilities(s).map(PredSlice::F64), count)?,
     };
     let mut frames: Vec<FrameEval> = counts
         .into_iter()

@@ -13,14 +13,13 @@ use kinseg_render::{
     Camera, Distortion, MaskRenderer, RasterOptions, Rasteriser, RenderError, RenderTarget, Scene,
     SceneBuilder, StereoView, ToolModel,
 };
-use numpy::prelude::*;
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-use crate::arrays::{f64_rows, into_array, out_array, zeros, Rows};
+use crate::arrays::{f64_rows, fill_result, into_array, Rows};
 use crate::errors::{value_error, PyResultExt};
-use crate::kin::{value_location, PyRig};
+use crate::kin::{toml_or_default, value_location, PyRig};
 use crate::par::{for_each_chunk, Threads};
 
 /// The endoscope camera: pinhole intrinsics (px) with optional Brown–Conrady distortion and stereo baseline, in
@@ -42,10 +41,7 @@ impl PyCamera {
     #[new]
     #[pyo3(signature = (path = None))]
     fn new(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Self> {
-        let inner = match path {
-            Some(p) => py.detach(|| Camera::from_toml_file(&p)).py()?,
-            None => Camera::default(),
-        };
+        let inner = toml_or_default(py, path, Camera::from_toml_file)?;
         Ok(Self { inner })
     }
 
@@ -527,28 +523,9 @@ pub fn render_masks<'py>(
     } else {
         Product::Mask
     };
-    let shape = job.shape();
-    match out {
-        Some(obj) => {
-            let mut target = out_array::<u8>(py, obj, "uint8", &shape)?;
-            let slice = target
-                .as_slice_mut()
-                .map_err(|e| value_error(format!("out: {e}")))?;
-            py.detach(|| job.run_u8(product, slice, threads))?;
-            Ok(obj.clone())
-        }
-        None => {
-            let array = zeros::<u8>(py, &shape, "uint8")?;
-            {
-                let mut target = array.readwrite();
-                let slice = target
-                    .as_slice_mut()
-                    .map_err(|e| value_error(format!("result: {e}")))?;
-                py.detach(|| job.run_u8(product, slice, threads))?;
-            }
-            Ok(array.into_any())
-        }
-    }
+    fill_result(py, out, "uint8", &job.shape(), |slice| {
+        job.run_u8(product, slice, threads)
+    })
 }
 
 /// Depth of the nearest tool surface along the optical axis (m, ``float32``, 0 where no tool is), rendered as
@@ -587,26 +564,7 @@ pub fn render_depth<'py>(
         view,
         allow_out_of_limits,
     )?;
-    let shape = job.shape();
-    match out {
-        Some(obj) => {
-            let mut target = out_array::<f32>(py, obj, "float32", &shape)?;
-            let slice = target
-                .as_slice_mut()
-                .map_err(|e| value_error(format!("out: {e}")))?;
-            py.detach(|| job.run_depth(slice, threads))?;
-            Ok(obj.clone())
-        }
-        None => {
-            let array = zeros::<f32>(py, &shape, "float32")?;
-            {
-                let mut target = array.readwrite();
-                let slice = target
-                    .as_slice_mut()
-                    .map_err(|e| value_error(format!("result: {e}")))?;
-                py.detach(|| job.run_depth(slice, threads))?;
-            }
-            Ok(array.into_any())
-        }
-    }
+    fill_result(py, out, "float32", &job.shape(), |slice| {
+        job.run_depth(slice, threads)
+    })
 }
