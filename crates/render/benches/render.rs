@@ -16,6 +16,20 @@
 //! | same code, loaded machine | 6,030 | 3,620 | 4,450 / 1,740 | 1,480 / 398 | 1.6 µs |
 //!
 //! Targets met with margin: ×3.0–3.6 at 320×256, ×7.2–7.5 at 720×576.
+//!
+//! URDF instrument (issue 18, target ≥ 2,000 masks/s at 320×256 on one core): the SurRoL PSM's instrument links
+//! (`instrument_links`: 8 visuals, 6,870 triangles per arm; the tool's back end, 1,638 of them, lies behind the camera and is culled) on
+//! both arms, release, one thread, 2-core AMD EPYC. Masks per second (criterion's estimate and interval):
+//!
+//! | run | full meshes | simplified 0.1 mm | 0.15 mm | 0.2 mm | URDF scene build |
+//! |---|---|---|---|---|---|
+//! | quiet machine (load 0.1) | 2,944 (2,830–3,049) | 3,149 | 2,431 | 3,018 | 1.12 µs |
+//! | loaded machine (load 3, a wheel build beside it) | 859 | 1,574 | — | — | 3.0 µs |
+//! | same session, load ≈ 1.4 | 3,247 | 3,047 | 1,732 | 2,044 | 1.18 µs |
+//!
+//! The procedural two-tool mask at 320×256 measured 15,200 masks/s in the quiet run. Simplification (vertex
+//! clustering) does not pay on these meshes: it opens closed meshes, whose back faces must then be drawn too.
+//! The target is met with the meshes as shipped.
 
 use std::hint::black_box;
 use std::sync::Arc;
