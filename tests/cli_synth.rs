@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{kinseg, s};
+use common::{kinseg, s, synth_args};
 
 /// `kinseg render` on a synthetic video's own kinematics, rig and camera files (7×N matrices named by their
 /// layout, as the manifest does), into `out`, with `extra` options.
@@ -121,21 +121,10 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
     let urdf =
         s(&std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("examples/data/surrol/psm/psm.urdf"));
-    let (code, _, err) = kinseg(&[
-        "synth",
-        "--out",
-        &s(&data),
-        "--videos",
-        "3",
-        "--frames",
-        "4",
-        "--size",
-        "160x128",
-        "--seed",
-        "5",
-        "--urdf",
-        &urdf,
-    ]);
+    let mut args = synth_args(&data, 3, 4, "160x128", 5);
+    args.extend(["--urdf".to_string(), urdf.clone()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (code, _, err) = kinseg(&args);
     assert_eq!(code, 0, "{err}");
     let v = data.join("video01");
     let out = dir.path().join("render");
