@@ -26,12 +26,13 @@ fuzz_target!(|data: &[u8]| {
     }
     let _ = robot.check_q(&q, false, &|i| format!("{i:?}"));
     let robot = Arc::new(robot);
-    if let Ok(arm) = UrdfArm::dvrk_psm(Arc::clone(&robot)) {
+    let arm = UrdfArm::dvrk_psm(Arc::clone(&robot)).ok();
+    if let Some(arm) = &arm {
         let mut frames = PsmFrames::default();
         let q7 = [0.3, -0.2, 0.1, 0.5, -0.4, 0.6, 0.5];
         let _ = arm.frames_into(&q7, &mut frames);
         let _ = arm.tip(&q7[..6]);
     }
-    let links = instrument_links(&robot);
+    let links = instrument_links(&robot, arm.as_ref().map(|a| &a.map));
     let _ = urdf_tool_model(&robot, &links, None, 1e-4);
 });

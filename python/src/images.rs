@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use image::{GrayImage, RgbImage};
 use kinseg_data::{add_smoke, fbm_noise as rust_fbm_noise, frame_seed as rust_frame_seed};
 use kinseg_data::{Crop, FrameRecord, Preprocess, DEFAULT_ALPHA, DVRK_SD_CROP, ENDOVIS_CROP};
-use kinseg_groundtruth::morphology::{self, Scratch};
-use kinseg_groundtruth::{l1_threshold, GreenScreenParams, DEFAULT_THRESHOLD};
+use kinseg_groundtruth::{GreenScreen, GreenScreenParams, DEFAULT_THRESHOLD};
 use numpy::prelude::*;
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyTypeError;
@@ -103,27 +102,15 @@ pub fn groundtruth<'py>(
             out,
             w * h,
             threads,
-            Scratch::default,
-            |k, scratch, mask| -> Result<(), std::convert::Infallible> {
-                // The steps of `GreenScreen::mask_into`, on the caller's buffers (no image copies).
+            || {
+                // One builder (with its scratch buffers) per worker; `params` were validated above.
+                let mut builder = GreenScreen::default();
+                builder.params = params;
+                builder
+            },
+            |k, builder, mask| {
                 let frame = &fr_px[k * w * h * 3..(k + 1) * w * h * 3];
-                l1_threshold(frame, bg_px, params.threshold, mask);
-                if params.open_radius_px > 0 {
-                    morphology::open(mask, w, h, params.open_radius_px as usize, scratch);
-                }
-                if params.close_radius_px > 0 {
-                    morphology::close(mask, w, h, params.close_radius_px as usize, scratch);
-                }
-                if params.min_area_px > 0 {
-                    morphology::remove_small_components(
-                        mask,
-                        w,
-                        h,
-                        params.min_area_px as usize,
-                        scratch,
-                    );
-                }
-                Ok(())
+                builder.mask_pixels_into(frame, bg_px, w, h, mask)
             },
         )
         .map_err(|e| e.into_py())

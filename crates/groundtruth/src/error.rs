@@ -34,6 +34,20 @@ pub enum GroundTruthError {
         /// The reference (background, or the other capture).
         reference: PathBuf,
     },
+    /// A raw buffer's length does not match the image size.
+    #[error("{buffer}: {got} bytes, expected {expected} for {width}×{height} pixels")]
+    BufferLength {
+        /// Which buffer (`frame`, `background`, `mask`).
+        buffer: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length the size asks for.
+        expected: usize,
+        /// Image width (px).
+        width: usize,
+        /// Image height (px).
+        height: usize,
+    },
     /// A file could not be written.
     #[error("{}: cannot write", path.display())]
     Write {

@@ -79,7 +79,7 @@ impl GreenScreenParams {
 /// The L1 threshold alone: `out[p] = 255` where `Σ_c |frame_c − background_c| > threshold`, else 0.
 ///
 /// The three slices are interleaved RGB (`frame`, `background`: 3 bytes per pixel) and one byte per pixel (`out`);
-/// lengths must agree (checked by [`GreenScreen::mask_into`]).
+/// lengths must agree (checked by [`GreenScreen::mask_pixels_into`]).
 pub fn l1_threshold(frame: &[u8], background: &[u8], threshold: u32, out: &mut [u8]) {
     for ((f, b), o) in frame
         .chunks_exact(3)
@@ -130,13 +130,44 @@ impl GreenScreen {
         if out.dimensions() != (w, h) {
             *out = GrayImage::new(w, h);
         }
-        l1_threshold(
+        self.mask_pixels_into(
             frame.as_raw(),
             background.as_raw(),
-            self.params.threshold,
+            w as usize,
+            h as usize,
             out,
-        );
-        let (w, h) = (w as usize, h as usize);
+        )
+    }
+
+    /// [`GreenScreen::mask_into`] on raw buffers (for callers that hold pixels elsewhere, e.g. numpy arrays):
+    /// `frame` and `background` interleaved RGB of `width × height` pixels, `out` one byte per pixel. Fails when a
+    /// length does not match the size.
+    pub fn mask_pixels_into(
+        &mut self,
+        frame: &[u8],
+        background: &[u8],
+        width: usize,
+        height: usize,
+        out: &mut [u8],
+    ) -> Result<(), GroundTruthError> {
+        let n = width * height;
+        for (buffer, got, expected) in [
+            ("frame", frame.len(), 3 * n),
+            ("background", background.len(), 3 * n),
+            ("mask", out.len(), n),
+        ] {
+            if got != expected {
+                return Err(GroundTruthError::BufferLength {
+                    buffer,
+                    got,
+                    expected,
+                    width,
+                    height,
+                });
+            }
+        }
+        l1_threshold(frame, background, self.params.threshold, out);
+        let (w, h) = (width, height);
         let p = self.params;
         if p.open_radius_px > 0 {
             morphology::open(out, w, h, p.open_radius_px as usize, &mut self.scratch);

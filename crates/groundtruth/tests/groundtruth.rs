@@ -326,3 +326,68 @@ fn agreement_of_two_captures() {
     let e = agreement_of_folders(&a, &b).unwrap_err().to_string();
     assert!(e.contains("002.png") && e.contains("003.png"), "{e}");
 }
+
+/// The raw-buffer entry point gives `mask_into`'s bytes and refuses buffers that do not fit the size.
+#[test]
+fn mask_pixels_into_equals_mask_into_and_checks_lengths() {
+    let (w, h) = (23u32, 17u32);
+    let background =
+        image::RgbImage::from_fn(w, h, |x, y| image::Rgb([10, (x * 7) as u8, (y * 5) as u8]));
+    let frame = image::RgbImage::from_fn(w, h, |x, y| {
+        if (5..15).contains(&x) && (3..12).contains(&y) || (x, y) == (20, 2) {
+            image::Rgb([200, 40, 90])
+        } else {
+            *background.get_pixel(x, y)
+        }
+    });
+    let params = kinseg_groundtruth::GreenScreenParams {
+        open_radius_px: 1,
+        min_area_px: 4,
+        ..Default::default()
+    };
+    let mut g = kinseg_groundtruth::GreenScreen::new(params).unwrap();
+    let mut want = image::GrayImage::new(w, h);
+    g.mask_into(&frame, &background, &mut want).unwrap();
+    let mut got = vec![0u8; (w * h) as usize];
+    g.mask_pixels_into(
+        frame.as_raw(),
+        background.as_raw(),
+        w as usize,
+        h as usize,
+        &mut got,
+    )
+    .unwrap();
+    assert_eq!(got, want.into_raw());
+    // The isolated pixel at (20, 2) was opened away; the block stayed.
+    assert_eq!(got[(2 * w + 20) as usize], 0);
+    assert_eq!(got[(6 * w + 8) as usize], 255);
+    let e = g
+        .mask_pixels_into(
+            frame.as_raw(),
+            background.as_raw(),
+            w as usize,
+            h as usize,
+            &mut got[1..],
+        )
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        format!(
+            "mask: {} bytes, expected {} for 23×17 pixels",
+            w * h - 1,
+            w * h
+        )
+    );
+    let e = g
+        .mask_pixels_into(
+            &frame.as_raw()[3..],
+            background.as_raw(),
+            w as usize,
+            h as usize,
+            &mut got,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("frame: "), "{e}");
+}

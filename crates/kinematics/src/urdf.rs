@@ -532,14 +532,20 @@ impl UrdfRobot {
 
     /// The value of joint `joint` for the actuated joint vector `q` (0 for fixed joints).
     pub fn joint_value(&self, joint: usize, q: &[f64]) -> f64 {
+        self.joint_value_with(joint, &|a| q[a])
+    }
+
+    /// [`UrdfRobot::joint_value`] with actuated joint `a`'s value given by `actuated(a)`.
+    #[inline]
+    fn joint_value_with(&self, joint: usize, actuated: &impl Fn(usize) -> f64) -> f64 {
         match self.joints[joint].source {
             ValueSource::Fixed => 0.0,
-            ValueSource::Actuated(a) => q[a],
+            ValueSource::Actuated(a) => actuated(a),
             ValueSource::Mimic {
-                actuated,
+                actuated: a,
                 multiplier,
                 offset,
-            } => multiplier * q[actuated] + offset,
+            } => multiplier * actuated(a) + offset,
         }
     }
 
@@ -626,13 +632,20 @@ impl UrdfRobot {
                 got: q.len(),
             });
         }
+        self.link_poses_with(&|a| q[a], out);
+        Ok(())
+    }
+
+    /// [`UrdfRobot::link_poses_into`] with actuated joint `a`'s value given by `actuated(a)` (`a` below
+    /// `actuated().len()`), so a caller that maps its own joint vector needs no intermediate one.
+    pub fn link_poses_with(&self, actuated: &impl Fn(usize) -> f64, out: &mut Vec<Isometry3<f64>>) {
         out.clear();
         out.resize(self.links.len(), Isometry3::identity());
         for &j in &self.order {
             let joint = &self.joints[j];
-            out[joint.child] = out[joint.parent] * joint.transform(self.joint_value(j, q));
+            out[joint.child] =
+                out[joint.parent] * joint.transform(self.joint_value_with(j, actuated));
         }
-        Ok(())
     }
 
     /// The pose of link `link` in the root frame for the actuated joint vector `q`.

@@ -205,6 +205,8 @@ pub struct UrdfArm {
     joints: Vec<Joint>,
     /// Links moved by the jaw joint (or a mimic of it): the blade frames.
     blade_links: [Option<usize>; 2],
+    /// For each actuated URDF joint: the dVRK joint driving it (index 6 is the jaw) and the factor.
+    driver: Vec<Option<(usize, f64)>>,
 }
 
 impl UrdfArm {
@@ -286,6 +288,21 @@ impl UrdfArm {
                 })
                 .map(|u| u.child);
         }
+        let mut driver = vec![None; robot.actuated().len()];
+        for (k, entry) in map
+            .arm
+            .iter()
+            .copied()
+            .map(Some)
+            .chain([map.jaw])
+            .enumerate()
+        {
+            if let Some((j, factor)) = entry {
+                if let Some(a) = robot.actuated_position(j) {
+                    driver[a] = Some((k, factor));
+                }
+            }
+        }
         Ok(Self {
             robot,
             map,
@@ -293,6 +310,7 @@ impl UrdfArm {
             tip_link,
             joints,
             blade_links,
+            driver,
         })
     }
 
@@ -321,6 +339,12 @@ impl UrdfArm {
     /// The actuated URDF joint vector for a dVRK joint vector (`dof` values, or `dof + 1` with the jaw; a missing
     /// jaw counts as closed, a negative one as closed). Actuated joints the map does not name stay at 0.
     pub fn urdf_q(&self, q: &[f64]) -> Result<Vec<f64>> {
+        let value = self.actuated_values(q)?;
+        Ok((0..self.driver.len()).map(value).collect())
+    }
+
+    /// Actuated URDF joint `a`'s value for the dVRK joint vector `q`, as a function (no intermediate vector).
+    fn actuated_values(&self, q: &[f64]) -> Result<impl Fn(usize) -> f64 + '_> {
         if q.len() != 6 && q.len() != 7 {
             return Err(KinematicsError::JointCount {
                 location: "forward kinematics".into(),
@@ -329,18 +353,13 @@ impl UrdfArm {
                 got: q.len(),
             });
         }
-        let mut qa = vec![0.0; self.robot.actuated().len()];
-        for (k, &(j, factor)) in self.map.arm.iter().enumerate() {
-            if let Some(a) = self.robot.actuated_position(j) {
-                qa[a] = factor * q[k];
-            }
-        }
-        if let Some((j, factor)) = self.map.jaw {
-            if let Some(a) = self.robot.actuated_position(j) {
-                qa[a] = factor * q.get(6).copied().unwrap_or(0.0).max(0.0);
-            }
-        }
-        Ok(qa)
+        let mut dvrk = [0.0; 7];
+        dvrk[..6].copy_from_slice(&q[..6]);
+        dvrk[6] = q.get(6).copied().unwrap_or(0.0).max(0.0);
+        Ok(move |a: usize| match self.driver[a] {
+            Some((k, factor)) => factor * dvrk[k],
+            None => 0.0,
+        })
     }
 }
 
@@ -358,13 +377,14 @@ impl ArmKinematics for UrdfArm {
     }
 
     fn tip(&self, q: &[f64]) -> Result<Isometry3<f64>> {
-        let qa = self.urdf_q(q)?;
-        Ok(self.root_in_base * self.robot.link_pose(&qa, self.tip_link)?)
+        let mut frames = PsmFrames::default();
+        self.frames_into(q, &mut frames)?;
+        Ok(frames.tip)
     }
 
     fn frames_into(&self, q: &[f64], out: &mut PsmFrames) -> Result<()> {
-        let qa = self.urdf_q(q)?;
-        self.robot.link_poses_into(&qa, &mut out.links)?;
+        let value = self.actuated_values(q)?;
+        self.robot.link_poses_with(&value, &mut out.links);
         for pose in &mut out.links {
             *pose = self.root_in_base * *pose;
         }

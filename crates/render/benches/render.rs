@@ -133,7 +133,7 @@ fn bench_urdf(c: &mut Criterion) {
         Ok(a) => a,
         Err(e) => panic!("arm: {e}"),
     };
-    let links = instrument_links(&robot);
+    let links = instrument_links(&robot, Some(&arm.map));
     let camera = match Camera::default().resized(320, 256) {
         Ok(c) => c,
         Err(e) => panic!("camera: {e}"),

@@ -45,22 +45,23 @@ pub fn label_for_link(name: &str) -> PartLabel {
     }
 }
 
-/// The instrument's links for tool masks: for a dVRK PSM description (joints recognised by
-/// [`DvrkJointMap::detect`]) every link with a visual that `outer_insertion` moves (the instrument: its shaft, which
+/// The instrument's links for tool masks: for a dVRK PSM description (its joints mapped by `map`, e.g. the arm's
+/// [`kinseg_kinematics::UrdfArm::map`] or [`DvrkJointMap::detect`]) every link with a visual that `outer_insertion`
+/// moves (the instrument: its shaft, which
 /// the dVRK's descriptions attach to the insertion stage since a cylinder does not show its roll, the wrist, the
 /// jaws, and the tool's back end outside the patient, which the near plane cuts away); for any other robot every
-/// link with a visual. Labels by [`label_for_link`].
-pub fn instrument_links(robot: &UrdfRobot) -> LinkSelection {
+/// link with a visual (`map` is `None`). Labels by [`label_for_link`].
+pub fn instrument_links(robot: &UrdfRobot, map: Option<&DvrkJointMap>) -> LinkSelection {
     let with_visuals = |i: usize| !robot.links()[i].visuals.is_empty();
-    let chosen: Vec<usize> = match DvrkJointMap::detect(robot) {
-        Ok(map) => {
+    let chosen: Vec<usize> = match map {
+        Some(map) => {
             let insertion = map.arm[2].0;
             (0..robot.links().len())
                 .filter(|&i| robot.path_to(i).contains(&insertion))
                 .filter(|&i| with_visuals(i))
                 .collect()
         }
-        Err(_) => (0..robot.links().len())
+        None => (0..robot.links().len())
             .filter(|&i| with_visuals(i))
             .collect(),
     };
@@ -134,8 +135,8 @@ pub fn urdf_tool_model(
                 )
             })?;
         for (k, v) in link.visuals.iter().enumerate() {
-            let mut mesh = visual_mesh(&v.geometry, robot, package_root, &at)?;
-            mesh = mesh.transformed(&v.origin, &Vector3::repeat(1.0));
+            let (mesh, scale) = visual_mesh(&v.geometry, robot, package_root, &at)?;
+            let mut mesh = mesh.transformed(&v.origin, &scale);
             if simplify_m > 0.0 {
                 mesh = mesh.simplified(simplify_m);
             }
@@ -153,13 +154,15 @@ pub fn urdf_tool_model(
     ToolModel::from_parts(robot.name.clone(), parts)
 }
 
+/// The geometry's mesh in its own frame, with the scale still to apply (the mesh file's, or 1).
 fn visual_mesh(
     geometry: &UrdfGeometry,
     robot: &UrdfRobot,
     package_root: Option<&Path>,
     at: &str,
-) -> Result<TriMesh> {
+) -> Result<(TriMesh, Vector3<f64>)> {
     let identity = Isometry3::identity();
+    let unscaled = |mesh: Result<TriMesh>| mesh.map(|m| (m, Vector3::repeat(1.0)));
     match geometry {
         UrdfGeometry::Mesh { filename, scale } => {
             let path = resolve_mesh_path(filename, &robot.base_dir, package_root)
@@ -171,17 +174,19 @@ fn visual_mesh(
                 ));
             }
             let mesh = load_mesh(&path).map_err(|e| RenderError::tool(at, e.to_string()))?;
-            Ok(mesh.transformed(&identity, scale))
+            Ok((mesh, *scale))
         }
         UrdfGeometry::Box { size_m } => {
             let h = size_m * 0.5;
             let (v, t) =
                 Cuboid::new(ParryVector::new(h.x as f32, h.y as f32, h.z as f32)).to_trimesh();
-            from_parry(&v, t, &identity)
+            unscaled(from_parry(&v, t, &identity))
         }
-        UrdfGeometry::Cylinder { radius_m, length_m } => {
-            TriMesh::cylinder_z(*radius_m, [-0.5 * length_m, 0.5 * length_m], ROUND_SEGMENTS)
-        }
+        UrdfGeometry::Cylinder { radius_m, length_m } => unscaled(TriMesh::cylinder_z(
+            *radius_m,
+            [-0.5 * length_m, 0.5 * length_m],
+            ROUND_SEGMENTS,
+        )),
         UrdfGeometry::Capsule { radius_m, length_m } => {
             let half = (0.5 * length_m) as f32;
             let capsule = Capsule::new(
@@ -190,11 +195,11 @@ fn visual_mesh(
                 *radius_m as f32,
             );
             let (v, t) = capsule.to_trimesh(ROUND_SEGMENTS, ROUND_SEGMENTS / 2);
-            from_parry(&v, t, &identity)
+            unscaled(from_parry(&v, t, &identity))
         }
         UrdfGeometry::Sphere { radius_m } => {
             let (v, t) = Ball::new(*radius_m as f32).to_trimesh(ROUND_SEGMENTS, ROUND_SEGMENTS / 2);
-            from_parry(&v, t, &identity)
+            unscaled(from_parry(&v, t, &identity))
         }
     }
 }
@@ -238,7 +243,7 @@ impl UrdfTool {
         let arm = kinseg_kinematics::UrdfArm::aligned_to_dh(std::sync::Arc::clone(&robot), map)?;
         let links = match &options.links {
             Some(text) => parse_link_selection(&robot, text)?,
-            None => instrument_links(&robot),
+            None => instrument_links(&robot, Some(&arm.map)),
         };
         let model = urdf_tool_model(
             &robot,

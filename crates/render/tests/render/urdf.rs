@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use kinseg_kinematics::readers::matrix::Layout;
 use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, JointTrajectory, Psm, Rig, UrdfArm, UrdfRobot};
+use kinseg_kinematics::{ArmKind, DvrkJointMap, JointTrajectory, Psm, Rig, UrdfArm, UrdfRobot};
 use kinseg_render::{
     instrument_links, parse_link_selection, urdf_tool_model, Camera, MaskRenderer, PartLabel,
     RasterOptions, Rasteriser, RenderTarget, SceneBuilder, ToolModel,
@@ -19,6 +19,11 @@ fn repo() -> PathBuf {
 
 fn surrol() -> UrdfRobot {
     UrdfRobot::from_file(&repo().join("examples/data/surrol/psm/psm.urdf")).unwrap()
+}
+
+/// The instrument links of a dVRK description, its joints recognised by name.
+fn tool_links(robot: &UrdfRobot) -> kinseg_render::LinkSelection {
+    instrument_links(robot, DvrkJointMap::detect(robot).ok().as_ref())
 }
 
 fn recording(name: &str) -> JointTrajectory {
@@ -46,7 +51,7 @@ fn iou(a: &[u8], b: &[u8]) -> f64 {
 #[test]
 fn instrument_links_and_labels_of_the_surrol_psm() {
     let robot = surrol();
-    let links = instrument_links(&robot);
+    let links = tool_links(&robot);
     let named: Vec<(&str, PartLabel)> = links
         .iter()
         .map(|&(i, l)| (robot.links()[i].name.as_str(), l))
@@ -105,7 +110,7 @@ fn instrument_links_and_labels_of_the_surrol_psm() {
 #[test]
 fn urdf_masks_beside_the_procedural_tool() {
     let robot = Arc::new(surrol());
-    let links = instrument_links(&robot);
+    let links = tool_links(&robot);
     let camera = Camera::default().resized(320, 256).unwrap();
     let urdf_model = Arc::new(urdf_tool_model(&robot, &links, None, 0.0).unwrap());
     let simple_model = Arc::new(urdf_tool_model(&robot, &links, None, 1e-4).unwrap());
@@ -158,7 +163,7 @@ fn urdf_masks_beside_the_procedural_tool() {
 #[test]
 fn simplification_moves_no_vertex_past_its_bound() {
     let robot = surrol();
-    let links = instrument_links(&robot);
+    let links = tool_links(&robot);
     let full = urdf_tool_model(&robot, &links, None, 0.0).unwrap();
     for cell_m in [5e-5, 1e-4, 2e-4] {
         let simple = urdf_tool_model(&robot, &links, None, cell_m).unwrap();
