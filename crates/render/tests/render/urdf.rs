@@ -270,3 +270,45 @@ fn a_mesh_that_trips_the_loader_is_an_error_not_a_panic() {
         "{e}"
     );
 }
+
+/// With joint names the dVRK does not use, `--urdf-joints` maps them, and the default link selection follows that
+/// map (the instrument's 8 visuals), not every link of the robot.
+#[test]
+fn the_default_links_follow_a_given_joint_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = repo().join("examples/data/surrol/psm");
+    let mut text = std::fs::read_to_string(base.join("psm.urdf"))
+        .unwrap()
+        .replace("\"meshes/", &format!("\"{}/meshes/", base.display()));
+    let renamed = [
+        ("psm_yaw_joint", "a1"),
+        ("psm_pitch_back_joint", "a2"),
+        ("psm_main_insertion_joint\"", "a3\""),
+        ("psm_tool_roll_joint", "a4"),
+        ("psm_tool_pitch_joint", "a5"),
+        ("psm_tool_yaw_joint", "a6"),
+        ("psm_tool_gripper2_joint", "a7"),
+    ];
+    for (from, to) in renamed {
+        text = text.replace(from, to);
+    }
+    let path = dir.path().join("renamed.urdf");
+    std::fs::write(&path, text).unwrap();
+    let robot = UrdfRobot::from_file(&path).unwrap();
+    assert!(DvrkJointMap::detect(&robot).is_err());
+    assert_eq!(
+        instrument_links(&robot, None).len(),
+        16,
+        "every link with a visual"
+    );
+    let options = kinseg_render::UrdfToolOptions {
+        joints: Some(
+            "outer_yaw=a1,outer_pitch=a2,outer_insertion=a3,outer_roll=a4,outer_wrist_pitch=a5,outer_wrist_yaw=a6,\
+             jaw=a7*0.5"
+                .into(),
+        ),
+        ..Default::default()
+    };
+    let tool = kinseg_render::UrdfTool::load(&path, &options).unwrap();
+    assert_eq!(tool.model.parts().len(), 8);
+}
