@@ -63,8 +63,8 @@ fn main() -> anyhow::Result<()> {
         )?;
     }
     let source: &dyn KinematicSource = &recording;
-    let rig = Rig::from_toml_file(video.rig.as_ref().context("no rig")?)?;
-    let camera = Camera::from_toml_file(video.camera.as_ref().context("no camera")?)?;
+    let rig = Rig::from_file(video.rig.as_ref().context("no rig")?)?;
+    let camera = Camera::from_file(video.camera.as_ref().context("no camera")?)?;
     let builder = SceneBuilder::new(
         rig,
         Psm::large_needle_driver(),

@@ -8,7 +8,8 @@ secs=${1:-60}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(matrix csv bag dvrk_json toml_configs manifest mesh png urdf checkpoint)
+    targets=(matrix csv bag rosmsg ros2_mcap ros2_db3 dvrk_json toml_configs manifest mesh png urdf checkpoint camera_files
+             rig_files)
 fi
 mkdir -p logs
 for t in "${targets[@]}"; do

@@ -23,6 +23,9 @@ enum Command {
     Fk(cmd::fk::FkArgs),
     /// Simulated tool masks from recorded kinematics: one PNG per time step (optionally part labels, depth).
     Render(cmd::render::RenderArgs),
+    /// A real recording (ROS1 or ROS 2 bag) as a dataset: frames, joint values at each image's stamp, simulated
+    /// masks and a manifest.
+    Ingest(cmd::ingest::IngestArgs),
     /// IoU and Dice of predicted masks against ground truth, per video and overall (median / IQR).
     Eval(cmd::eval::EvalArgs),
     /// Green-screen ground truth: tool masks from the L1 difference of each frame to a tool-free background.
@@ -49,6 +52,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => cmd::fk::run(&args),
         Command::Render(args) => cmd::render::run(&args),
+        Command::Ingest(args) => cmd::ingest::run(&args),
         Command::Eval(args) => cmd::eval::run(&args),
         Command::Groundtruth(args) => cmd::groundtruth::run(&args),
         Command::Agreement(args) => cmd::groundtruth::run_agreement(&args),

@@ -57,11 +57,11 @@ pub fn perturbed_simulation(
         .ok_or_else(|| missing("kinematics files"))?;
     let layout = files.parsed_layout()?;
     let mut rig = match &video.rig {
-        Some(p) => Rig::from_toml_file(p)?,
+        Some(p) => Rig::from_file(p)?,
         None => Rig::default(),
     };
     let camera = match &video.camera {
-        Some(p) => Camera::from_toml_file(p)?,
+        Some(p) => Camera::from_file(p)?,
         None => return Err(missing("camera file")),
     };
     if (camera.width_px, camera.height_px) != video.frame_size {

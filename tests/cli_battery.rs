@@ -1656,3 +1656,180 @@ fn a_full_disk_fails_cleanly() {
     }
     assert!(exercised >= 3);
 }
+
+/// The bag fixtures: one two-arm recording in three containers, with camera topics.
+fn bag_fixture(name: &str) -> String {
+    s(&Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("crates/kinematics/tests/fixtures")
+        .join(name))
+}
+
+#[test]
+fn recording_commands_refuse_bad_input() {
+    let i = Inputs::new();
+    let d = i.dir.path();
+    let bag = bag_fixture("bags/two_arms.bag");
+    let ros2 = bag_fixture("bags/two_arms_mcap");
+    let joints_only = bag_fixture("dvrk2x.bag");
+    // A truncated MCAP file and a .db3 that is not SQLite.
+    let mcap_bytes = std::fs::read(bag_fixture("bags/two_arms_mcap/two_arms_mcap.mcap")).unwrap();
+    let truncated = i.p("truncated.mcap");
+    std::fs::write(&truncated, &mcap_bytes[..mcap_bytes.len() / 3]).unwrap();
+    let truncated = s(&truncated);
+    let not_sqlite = write(d, "not_sqlite.db3", "SQLite? no: a text file\n");
+    let garbage_bag = i.p("garbage.bag");
+    std::fs::write(&garbage_bag, b"#ROSBAG V2.0\n\x00\x01garbage").unwrap();
+    let garbage_bag = s(&garbage_bag);
+    let missing = s(&i.p("no_such.bag"));
+    let empty_ros2 = i.p("empty_ros2");
+    std::fs::create_dir_all(&empty_ros2).unwrap();
+    std::fs::write(
+        empty_ros2.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 5\n",
+    )
+    .unwrap();
+    let empty_ros2 = s(&empty_ros2);
+    let camera_bad = write(
+        d,
+        "camera_bad.yaml",
+        "image_width: 16\ncamera_matrix: {rows: 3}\n",
+    );
+    let rig_bad = write(
+        d,
+        "rig_bad.json",
+        "{ \"arms\": [ { \"name\": \"PSM1\", \"base-frame\": 3 } ] }",
+    );
+    let out = i.p("ds");
+    let o = s(&out);
+    let unwritable = s(&i.unwritable("ds"));
+    let left = "/camera/left/image_raw";
+    let ingest =
+        |extra: &[&str]| merged(&["--bag", &bag, "--image-topic", left, "--out", &o], extra);
+    let g = |class: &'static str, extra: &[&str], expect: &[&str]| -> Case {
+        case("ingest", class, &ingest(extra), expect, &[&out])
+    };
+    let masks = i.p("masks");
+    let m = s(&masks);
+    let render = |extra: &[&str]| merged(&["--bag", &bag, "--out", &m], extra);
+    let r = |class: &'static str, extra: &[&str], expect: &[&str]| -> Case {
+        case("render", class, &render(extra), expect, &[&masks])
+    };
+    let fk = |file: &str, extra: &[&str]| -> Vec<String> {
+        merged(
+            &["--arm", "psm", "--file", file, "--bag-arm", "PSM1"],
+            extra,
+        )
+    };
+    let cases = vec![
+        case("fk", "missing bag", &fk(&missing, &[]), &[&missing], &[]),
+        case(
+            "fk",
+            "truncated mcap",
+            &fk(&truncated, &[]),
+            &[&truncated, "mcap"],
+            &[],
+        ),
+        case(
+            "fk",
+            "not sqlite",
+            &fk(&not_sqlite, &[]),
+            &[&not_sqlite],
+            &[],
+        ),
+        case(
+            "fk",
+            "garbage bag",
+            &fk(&garbage_bag, &[]),
+            &[&garbage_bag],
+            &[],
+        ),
+        case(
+            "fk",
+            "ros2 folder without storage",
+            &fk(&empty_ros2, &[]),
+            &[&empty_ros2],
+            &[],
+        ),
+        case(
+            "fk",
+            "unknown arm",
+            &fk(&ros2, &["--bag-arm", "PSM3"]),
+            &["PSM3", "PSM1", "PSM2"],
+            &[],
+        ),
+        case(
+            "fk",
+            "layout with a bag",
+            &fk(&bag, &["--layout", "joints-by-rows"]),
+            &["--layout", &bag],
+            &[],
+        ),
+        case(
+            "fk",
+            "ecm arm for a psm",
+            &fk(&bag, &["--bag-arm", "ECM"]),
+            &["ECM"],
+            &[],
+        ),
+        r("missing bag", &["--bag", &missing], &[&missing]),
+        r("truncated mcap", &["--bag", &truncated], &[&truncated]),
+        r(
+            "zero period",
+            &["--period-ms", "0"],
+            &["--period-ms", "positive"],
+        ),
+        r("NaN period", &["--period-ms", "NaN"], &["--period-ms"]),
+        r("unknown arm", &["--bag-arms", "PSM9"], &["PSM9"]),
+        r("bag and matrix", &["--psm1", &bag], &["--bag", "--psm1"]),
+        r(
+            "unwritable output",
+            &["--out", &s(&i.unwritable("masks"))],
+            &["blocker"],
+        ),
+        g("missing bag", &["--bag", &missing], &[&missing]),
+        g("garbage bag", &["--bag", &garbage_bag], &[&garbage_bag]),
+        g("not sqlite", &["--bag", &not_sqlite], &[&not_sqlite]),
+        g(
+            "no image topic",
+            &["--bag", &joints_only],
+            &[&joints_only, "image"],
+        ),
+        g(
+            "several image topics",
+            &["--image-topic", "/no/such/topic"],
+            &["/no/such/topic", left],
+        ),
+        g(
+            "a joint topic as images",
+            &["--image-topic", "/PSM1/measured_js"],
+            &["/PSM1/measured_js"],
+        ),
+        g("zero gap", &["--max-gap-ms", "0"], &["gap", "positive"]),
+        g(
+            "unknown split",
+            &["--split", "holdout"],
+            &["holdout", "train, val or test"],
+        ),
+        g(
+            "bad video name",
+            &["--video", "a/b"],
+            &["a/b", "folder name"],
+        ),
+        g("bad camera", &["--camera", &camera_bad], &[&camera_bad]),
+        g("bad rig", &["--rig", &rig_bad], &[&rig_bad]),
+        g("unknown arm", &["--arms", "PSM9"], &["PSM9"]),
+        g("ECM only", &["--arms", "ECM"], &["no PSM"]),
+        g("unwritable output", &["--out", &unwritable], &["blocker"]),
+    ];
+    run_cases(&cases);
+    // A non-empty output folder is refused and left as it was.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "user data").unwrap();
+    let (code, _, err) = kinseg(&["ingest", "--bag", &bag, "--image-topic", left, "--out", &o]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not empty"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "user data"
+    );
+}

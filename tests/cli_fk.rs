@@ -320,3 +320,47 @@ fn urdf_tip_link_equals_the_dh_tip_up_to_the_stated_transforms() {
     let poses: Vec<Vec<Vec<f64>>> = serde_json::from_str(&out).unwrap();
     assert_eq!(poses.len(), 60);
 }
+
+/// The dVRK's own files of each release family: a 1.x combined file alone, a 2.x arm file with its tool file, and a
+/// 2.x arm file alone (exit 2, naming the file and asking for the tool file).
+#[test]
+fn dvrk_files_of_every_release_family() {
+    let share = |release: &str, rel: &str| {
+        format!(
+            "{}/crates/kinematics/tests/fixtures/dvrk/{release}/share/{rel}",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    };
+    let q = "0.3,-0.2,0.15,0.5,-0.4,0.6";
+    let tip = |extra: &[&str]| {
+        let mut args = vec!["fk", "--arm", "psm", "--q", q];
+        args.extend_from_slice(extra);
+        let (code, out, err) = kinseg(&args);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        v["tip_in_base"].clone()
+    };
+    let built_in = tip(&[]);
+    // Same DH numbers in every release: the same pose, printed identically.
+    let one_x = tip(&[
+        "--dvrk-arm",
+        &share("1.5.0", "psm-large-needle-driver.json"),
+    ]);
+    let two_four = tip(&[
+        "--dvrk-arm",
+        &share("2.4.0", "kinematic/PSM.json"),
+        "--dvrk-tool",
+        &share("2.4.0", "tool/LARGE_NEEDLE_DRIVER_400006.json"),
+    ]);
+    assert_eq!(one_x, built_in);
+    assert_eq!(two_four, built_in);
+    // SPEC §2 golden value.
+    assert!((built_in[0][3].as_f64().unwrap() - 0.042795).abs() < 1e-5);
+    let arm = share("2.4.0", "kinematic/PSM.json");
+    let (code, _, err) = kinseg(&["fk", "--arm", "psm", "--q", q, "--dvrk-arm", &arm]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("PSM.json") && err.contains("--dvrk-tool"),
+        "{err}"
+    );
+}

@@ -288,6 +288,7 @@ pub fn load_ground_truth<'py>(
         frame: first,
         ground_truth: paths,
         simulation: None,
+        ground_truth_encoding: kinseg_data::LabelEncoding::NonZero,
     };
     let img = py.detach(|| kinseg_data::load_ground_truth(&record)).py()?;
     let (w, h) = img.dimensions();

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use kinseg_kinematics::dh::isometry_to_rows;
 use kinseg_kinematics::dvrk_json::ecm_from_dvrk_json;
-use kinseg_kinematics::readers::bag::{read_bag as rust_read_bag, BagOptions};
+use kinseg_kinematics::readers::bag::{read_recording as rust_read_bag, BagOptions};
 use kinseg_kinematics::readers::csv::read_csv as rust_read_csv;
 use kinseg_kinematics::readers::matrix::{read_matrix as rust_read_matrix, Layout};
 use kinseg_kinematics::readers::read_trajectory as rust_read_trajectory;
@@ -117,14 +117,13 @@ pub fn fk<'py>(
             if dvrk_ecm.is_some() {
                 return Err(value_error("dvrk_ecm: applies to the ECM only"));
             }
+            // A 2.x arm file needs its tool file; a 1.x combined file or an arm configuration stands alone.
             let psm = match (&dvrk_arm, &dvrk_tool) {
-                (Some(a), Some(t)) => Psm::from_dvrk_json(a, t).py()?,
+                (Some(a), t) => Psm::from_dvrk_files(a, t.as_deref()).py()?,
                 (None, None) => Psm::large_needle_driver(),
-                _ => {
-                    return Err(value_error(
-                        "dvrk_arm, dvrk_tool: give both (the arm's and the instrument's dVRK files) or neither",
-                    ))
-                }
+                (None, Some(_)) => return Err(value_error(
+                    "dvrk_tool: needs dvrk_arm (the arm's dVRK file, or a 1.x combined file alone)",
+                )),
             };
             Arm::Psm(Box::new(psm))
         }
@@ -226,11 +225,11 @@ pub struct PyRig {
 
 #[pymethods]
 impl PyRig {
-    /// ``Rig()``: the default rig; ``Rig(path)``: a rig TOML file.
+    /// ``Rig()``: the default rig; ``Rig(path)``: a rig file (kinseg TOML or dVRK JSON).
     #[new]
     #[pyo3(signature = (path = None))]
     fn new(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Self> {
-        let inner = toml_or_default(py, path, Rig::from_toml_file)?;
+        let inner = toml_or_default(py, path, Rig::from_file)?;
         Ok(Self { inner })
     }
 
@@ -641,7 +640,8 @@ pub fn read_csv(py: Python<'_>, path: PathBuf, arm: &str) -> PyResult<PyTrajecto
 }
 
 /// Reads one arm's recording, choosing the reader by extension as ``kinseg fk --file`` and ``kinseg render``
-/// do: ``.csv`` → ``read_csv``, anything else → ``read_matrix`` (bags hold several arms: ``read_bag``).
+/// do: ``.csv`` / ``.tsv`` with a header row → ``read_csv``, without one (a bare numeric matrix) or anything else
+/// → ``read_matrix`` (bags hold several arms: ``read_bag``).
 #[pyfunction]
 #[pyo3(signature = (path, arm = "psm", layout = None))]
 pub fn read_trajectory(
@@ -653,10 +653,11 @@ pub fn read_trajectory(
     read_arm_file(py, &path, arm, layout, rust_read_trajectory)
 }
 
-/// Reads a ROS1 bag of dVRK joint topics (dVRK 1.4 to 2.x names), every arm aligned on one time grid.
+/// Reads a bag of dVRK joint topics (dVRK 1.4 to 2.x names), every arm aligned on one time grid: a ROS1 ``.bag``
+/// or a ROS 2 bag (its folder, or the ``.mcap`` / ``.db3`` file).
 ///
 /// Args:
-///     path: the ``.bag`` file.
+///     path: the ``.bag`` file, or the ROS 2 bag folder / ``.mcap`` / ``.db3``.
 ///     arms: arms to read (``["PSM1", "ECM"]``, case-insensitive); ``None``: every PSM and ECM found.
 ///     period_s: period of the common time grid; ``None``: the first arm's own message times.
 ///     use_record_time: use record times instead of header stamps.

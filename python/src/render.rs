@@ -37,11 +37,12 @@ pub struct PyCamera {
 
 #[pymethods]
 impl PyCamera {
-    /// ``Camera()``: the default camera; ``Camera(path)``: a camera TOML file.
+    /// ``Camera()``: the default camera; ``Camera(path)``: a camera file (kinseg TOML, ROS camera_info, OpenCV
+    /// YAML/XML).
     #[new]
     #[pyo3(signature = (path = None))]
     fn new(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Self> {
-        let inner = toml_or_default(py, path, Camera::from_toml_file)?;
+        let inner = toml_or_default(py, path, Camera::from_file)?;
         Ok(Self { inner })
     }
 

@@ -74,6 +74,11 @@ def test_dvrk_json_files_equal_cli(cli):
         want = np.array(__import__("json").loads(out.stdout)["tip_in_base"])
         got = kinseg.fk("psm", q, dvrk_arm=d / "psm.json", dvrk_tool=d / tool, allow_out_of_limits=True)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    # dVRK 1.x: arm and tool in one file, given alone; the same chain as the built-in Large Needle Driver.
+    combined = KIN_FIXTURES / "dvrk" / "1.5.0" / "share" / "psm-large-needle-driver.json"
+    want = np.array(cli.json("fk", "--arm", "psm", "--q", ",".join(map(str, q)), "--dvrk-arm", combined)["tip_in_base"])
+    np.testing.assert_allclose(kinseg.fk("psm", q, dvrk_arm=combined), want, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(kinseg.fk("psm", q, dvrk_arm=combined), kinseg.fk("psm", q))
     want = np.array(cli.json("fk", "--arm", "ecm", "--q", "0.2,-0.3,0.12,0.4", "--dvrk-ecm", d / "ecm.json")["tip_in_base"])
     np.testing.assert_allclose(kinseg.fk("ecm", [0.2, -0.3, 0.12, 0.4], dvrk_ecm=d / "ecm.json"), want, rtol=0, atol=1e-12)
 
@@ -114,7 +119,10 @@ def test_bad_inputs_name_the_argument_and_the_shape():
         kinseg.fk("psm", [0] * 6, scope="up")
     with pytest.raises(ValueError, match="unknown scope"):
         kinseg.fk("ecm", [0] * 4, scope="sideways")
-    with pytest.raises(ValueError, match="give both"):
+    # A 2.x arm file needs its tool file (a 1.x combined file does not).
+    with pytest.raises(ValueError, match="tool file"):
         kinseg.fk("psm", [0] * 6, dvrk_arm=KIN_FIXTURES / "dvrk_json" / "psm.json")
+    with pytest.raises(ValueError, match="dvrk_tool: needs dvrk_arm"):
+        kinseg.fk("psm", [0] * 6, dvrk_tool=KIN_FIXTURES / "dvrk_json" / "psm.json")
     with pytest.raises(FileNotFoundError, match="no_such.json"):
         kinseg.fk("ecm", [0] * 4, dvrk_ecm="no_such.json")

@@ -79,6 +79,20 @@ def test_bags_equal_the_fixtures_expectations(bag, case, kwargs):
     assert rec["PSM1"].joint_names == PSM_NAMES
 
 
+@pytest.mark.parametrize("container", ["two_arms.bag", "two_arms_mcap", "two_arms_db3/two_arms_db3.db3"])
+@pytest.mark.parametrize("case, kwargs", [("period_50ms_all", {"period_s": 0.05}), ("default_all", {})])
+def test_ros1_and_ros2_bags_equal_numpy_interp_of_the_written_messages(container, case, kwargs):
+    # Written by the rosbags package (crates/kinematics/tests/fixtures/bags/make_bags.py), which also recorded
+    # numpy.interp of every topic on the reader's grids.
+    bags = KIN_FIXTURES / "bags"
+    expected = json.loads((bags / "two_arms.json").read_text())["resampled"][case]
+    rec = kinseg.read_bag(bags / container, **kwargs)
+    assert sorted(rec) == sorted(expected["arms"])
+    for arm, rows in expected["rows"].items():
+        np.testing.assert_allclose(rec[arm].positions, np.array(rows), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rec[arm].time_s, np.array(expected["time_ns"]) * 1e-9, rtol=0, atol=1e-6)
+
+
 def test_reader_errors():
     with pytest.raises(FileNotFoundError, match="no_such_file.txt"):
         kinseg.read_matrix("no_such_file.txt")

@@ -24,15 +24,18 @@ use kinseg_metrics::{
 use kinseg_model::{load_checkpoint, load_split, LossKind, ModelKind, SimOnly, TrainConfig};
 use serde_json::json;
 
+use super::dataset_args::DatasetArgs;
 use super::progress::{progress_bar, TrainProgress};
 use super::train::parse_hw;
 
 /// Arguments of `kinseg compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Dataset folder (with `manifest.toml`).
+    /// Dataset: a folder with `manifest.toml`, or an EndoVis 2017 or 2018 root (see --format).
     #[arg(long, conflicts_with = "synth")]
     data: Option<PathBuf>,
+    #[command(flatten)]
+    dataset: DatasetArgs,
     /// Synthesise the dataset first (into `--out/data`; kept and reused by `--resume`).
     #[arg(long)]
     synth: bool,
@@ -265,7 +268,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         .transpose()?;
     let s = settings(args)?;
     if args.data.is_none() && !args.synth {
-        bail!("give --data DIR (a dataset with manifest.toml) or --synth");
+        bail!("give --data DIR (a dataset with manifest.toml, or an EndoVis root) or --synth");
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the report folder", args.out.display()))?;
@@ -288,8 +291,18 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             dir
         }
     };
-    let ds = Dataset::open(&data_dir)
-        .with_context(|| format!("{}: cannot open the dataset", data_dir.display()))?;
+    let opened = args.dataset.open(&data_dir)?;
+    let sim_methods: Vec<&str> = methods
+        .iter()
+        .filter_map(|m| match m {
+            Which::Net(k) if k.needs_sim_mask() => Some(k.as_str()),
+            Which::Net(_) => None,
+            Which::SimOnly => Some("sim-only"),
+        })
+        .collect();
+    opened.require_sim_masks(&sim_methods)?;
+    opened.require_ground_truth("the comparison")?;
+    let ds = opened.dataset;
     let test: Vec<_> = ds.split(Split::Test).collect();
     if test.is_empty() {
         bail!("{}: the dataset has no test video", data_dir.display());

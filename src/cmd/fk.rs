@@ -11,10 +11,12 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use kinseg_kinematics::dh::isometry_to_rows;
 use kinseg_kinematics::dvrk_json::ecm_from_dvrk_json;
+use kinseg_kinematics::readers::bag::read_arm_messages;
 use kinseg_kinematics::readers::matrix::Layout;
-use kinseg_kinematics::readers::read_trajectory;
+use kinseg_kinematics::readers::{is_recording, read_trajectory};
 use kinseg_kinematics::{
-    ecm, ArmKind, ArmKinematics, DvrkJointMap, Psm, Scope, UrdfArm, UrdfRobot, DVRK_PSM_JOINTS,
+    ecm, ArmKind, ArmKinematics, DvrkJointMap, JointTrajectory, Psm, Scope, UrdfArm, UrdfRobot,
+    DVRK_PSM_JOINTS,
 };
 use nalgebra::Isometry3;
 
@@ -67,9 +69,16 @@ pub struct FkArgs {
     )]
     q: Option<String>,
     /// A recording: the paper's joint matrix (7×N / 6×N for the PSM, 4×N for the ECM; N×7 … detected, or set
-    /// --layout), or a `.csv` export of a `measured_js` topic.
+    /// --layout), a `.csv` export of a `measured_js` topic, or a bag (ROS1 `.bag`, ROS 2 folder, `.mcap`,
+    /// `.db3`: one pose per joint-state message of the arm, in message order).
     #[arg(long)]
     file: Option<PathBuf>,
+    /// With a bag as --file: which arm (`PSM2`, `ECM`, …), needed only when the bag holds several of --arm's kind.
+    #[arg(long, value_name = "NAME", requires = "file")]
+    bag_arm: Option<String>,
+    /// With a bag as --file: time messages by when the recorder received them, not by their header stamps.
+    #[arg(long, requires = "file")]
+    use_record_time: bool,
     /// The matrix layout, required when the shape is ambiguous (e.g. 7×7).
     #[arg(long, value_enum, requires = "file")]
     layout: Option<LayoutArg>,
@@ -79,14 +88,17 @@ pub struct FkArgs {
     /// Accept joint values outside the joint limits.
     #[arg(long)]
     allow_out_of_limits: bool,
-    /// The dVRK's arm kinematics file (sawIntuitiveResearchKit `share/kinematic/psm.json`) for another PSM model;
-    /// needs --dvrk-tool.
-    #[arg(long, requires = "dvrk_tool")]
+    /// The dVRK's PSM kinematics for another PSM model: a 2.x arm file (sawIntuitiveResearchKit
+    /// `share/kinematic/PSM.json`, `psm.json`, `PSM_Si.json`; needs --dvrk-tool), a 2.x arm configuration
+    /// (`share/arm/*.json`; its fixed tool, if any, stands in for --dvrk-tool) or a 1.x combined file
+    /// (`share/psm-large-needle-driver.json`, alone).
+    #[arg(long)]
     dvrk_arm: Option<PathBuf>,
-    /// The dVRK's instrument file (`share/tool/*.json`) for another instrument; needs --dvrk-arm.
+    /// The dVRK's 2.x instrument file (`share/tool/*.json`) for another instrument; needs --dvrk-arm.
     #[arg(long, requires = "dvrk_arm")]
     dvrk_tool: Option<PathBuf>,
-    /// The dVRK's ECM kinematics file (`share/kinematic/ecm.json`).
+    /// The dVRK's ECM kinematics file of any release (`share/kinematic/ECM.json`, `ecm.json`, `ECM_Si.json`, 1.x
+    /// `share/ecm-straight.json`, or an arm configuration `share/arm/ECM_*.json`).
     #[arg(long)]
     dvrk_ecm: Option<PathBuf>,
     /// A robot description (URDF): prints the pose of --link in the URDF's root frame. --q takes the dVRK's joint
@@ -129,9 +141,9 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
     if arm == ArmArg::Psm && args.scope != ScopeArg::Straight {
         bail!("--scope applies to the ECM only; the PSM's tip is its tool tip");
     }
-    let psm = match (&args.dvrk_arm, &args.dvrk_tool) {
-        (Some(arm), Some(tool)) => Psm::from_dvrk_json(arm, tool)?,
-        _ => Psm::large_needle_driver(),
+    let psm = match &args.dvrk_arm {
+        Some(arm) => Psm::from_dvrk_files(arm, args.dvrk_tool.as_deref())?,
+        None => Psm::large_needle_driver(),
     };
     let ecm_chain = match &args.dvrk_ecm {
         Some(file) => ecm_from_dvrk_json(file, scope)?,
@@ -173,7 +185,7 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
         ArmArg::Psm => ArmKind::Psm,
         ArmArg::Ecm => ArmKind::Ecm,
     };
-    let trajectory = read_trajectory(path, kind, layout)?;
+    let trajectory = read_recorded(args, path, kind, layout)?;
     match arm {
         ArmArg::Psm => trajectory.check_psm(&psm, args.allow_out_of_limits)?,
         ArmArg::Ecm => trajectory.check_chain(&ecm_chain, args.allow_out_of_limits)?,
@@ -284,13 +296,39 @@ fn run_urdf(args: &FkArgs, path: &Path) -> anyhow::Result<()> {
             path.display()
         );
     };
-    let trajectory = read_trajectory(file, ArmKind::Psm, None)?;
+    let trajectory = read_recorded(args, file, ArmKind::Psm, None)?;
     trajectory.check_psm(arm, args.allow_out_of_limits)?;
     let poses = (0..trajectory.num_steps())
         .map(|s| pose_of(&arm.urdf_q(trajectory.step(s).unwrap_or_default())?))
         .collect::<anyhow::Result<Vec<_>>>()?;
     println!("{}", serde_json::to_value(poses)?);
     Ok(())
+}
+
+/// One arm's recording from `--file`: a bag (that arm's joint-state messages in message order, `--bag-arm` choosing
+/// among several arms of its kind) or a matrix / CSV export.
+fn read_recorded(
+    args: &FkArgs,
+    path: &Path,
+    kind: ArmKind,
+    layout: Option<Layout>,
+) -> anyhow::Result<JointTrajectory> {
+    if is_recording(path) {
+        if layout.is_some() {
+            bail!(
+                "--layout is for joint matrices; {} is a bag",
+                path.display()
+            );
+        }
+        return Ok(read_arm_messages(path, kind, args.bag_arm.as_deref(), args.use_record_time)?.1);
+    }
+    if args.bag_arm.is_some() || args.use_record_time {
+        bail!(
+            "--bag-arm and --use-record-time are for bags; {} is not one (.bag, .mcap, .db3 or a ROS 2 bag folder)",
+            path.display()
+        );
+    }
+    Ok(read_trajectory(path, kind, layout)?)
 }
 
 /// Parses `NAME=VALUE,…`.

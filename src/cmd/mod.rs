@@ -2,10 +2,12 @@
 
 pub mod bench;
 pub mod compare;
+pub mod dataset_args;
 pub mod encoder;
 pub mod eval;
 pub mod fk;
 pub mod groundtruth;
+pub mod ingest;
 pub mod predict;
 pub mod progress;
 pub mod render;

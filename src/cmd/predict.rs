@@ -11,12 +11,13 @@ use anyhow::{bail, Context};
 use clap::Args;
 use kinseg::experiment::{predict_at_ground_truth, InputSize};
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, Dataset, FrameRecord, Split,
+    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, Split,
     DEFAULT_ALPHA,
 };
 use kinseg_groundtruth::write_gray_atomic;
 use kinseg_model::{load_checkpoint, ModelKind, Segmenter};
 
+use super::dataset_args::DatasetArgs;
 use super::progress::progress_bar;
 use super::shard::ShardArgs;
 
@@ -29,9 +30,11 @@ pub struct PredictArgs {
     /// Refuse a checkpoint of another network (ternausnet11, rasnet, dual).
     #[arg(long)]
     model: Option<String>,
-    /// Dataset folder.
+    /// Dataset: a folder with `manifest.toml`, or an EndoVis 2017 or 2018 root (see --format).
     #[arg(long)]
     data: PathBuf,
+    #[command(flatten)]
+    dataset: DatasetArgs,
     /// Split: train, val or test.
     #[arg(long, default_value = "test")]
     split: String,
@@ -69,8 +72,14 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     }
     let (net, meta) = load_checkpoint(&args.checkpoint, expect)
         .with_context(|| format!("{}: cannot load the checkpoint", args.checkpoint.display()))?;
-    let ds = Dataset::open(&args.data)
-        .with_context(|| format!("{}: cannot open the dataset", args.data.display()))?;
+    let opened = args.dataset.open(&args.data)?;
+    if meta.model.needs_sim_mask() {
+        opened.require_sim_masks(&[meta.model.as_str()])?;
+    }
+    if args.gt_out.is_some() {
+        opened.require_ground_truth("--gt-out")?;
+    }
+    let ds = opened.dataset;
     let videos: Vec<_> = ds.split(split).collect();
     let total: usize = videos.iter().map(|v| v.frames.len()).sum();
     if total == 0 {
@@ -133,16 +142,25 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                     })?;
                     sims.push(read_gray(path)?);
                 }
-                gts.push(load_ground_truth(rec)?);
+                // A recording's dataset has no ground truth yet: its maps are at the frames' resolution (the
+                // ground truth's whenever there is one: a dataset checks that they agree).
+                gts.push(if rec.ground_truth.is_empty() {
+                    None
+                } else {
+                    Some(load_ground_truth(rec)?)
+                });
             }
-            let gt_size = gts[0].dimensions();
-            if let Some(bad) = gts.iter().position(|g| g.dimensions() != gt_size) {
+            let size_of = |k: usize| match &gts[k] {
+                Some(g) => g.dimensions(),
+                None => frames[k].dimensions(),
+            };
+            let gt_size = size_of(0);
+            if let Some(bad) = (0..gts.len()).find(|&k| size_of(k) != gt_size) {
+                let (w, h) = size_of(bad);
                 bail!(
-                    "video {}: ground truth of frame {} is {}×{}, of frame {} {}×{}",
+                    "video {}: ground truth of frame {} is {w}×{h}, of frame {} {}×{}",
                     video.name,
                     chunk[bad].name,
-                    gts[bad].width(),
-                    gts[bad].height(),
                     chunk[0].name,
                     gt_size.0,
                     gt_size.1
@@ -152,7 +170,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
             let probs = predict_at_ground_truth(&net, input, &frames, sims_ref, gt_size)?;
             for ((rec, full), gt) in chunk.iter().zip(&probs).zip(&gts) {
                 write_gray_atomic(&dir.join(format!("{}.png", rec.name)), full)?;
-                if let Some(g) = &args.gt_out {
+                if let (Some(g), Some(gt)) = (&args.gt_out, gt) {
                     let gdir = g.join(&video.name);
                     std::fs::create_dir_all(&gdir)
                         .with_context(|| format!("{}: cannot create", gdir.display()))?;

@@ -7,11 +7,11 @@
 //!
 //! Defaults: the rig of SPEC §2 (dVRK simulated set-up joints), the 720×576 camera with a 60° horizontal field of
 //! view, the procedural Large Needle Driver on the dVRK's DH chain; with `--urdf` the kinematics and the meshes of a
-//! robot description instead. Without `--ecm` the camera stays where the rig puts it. Frames are
+//! robot description instead. Without `--ecm` the camera stays where the rig puts it. `--bag` reads every arm of a
+//! ROS1 or ROS 2 recording at once, resampled onto one time grid (`kinseg_kinematics::readers::bag`). Frames are
 //! rendered in parallel; the same inputs give byte-identical files.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::{bail, Context};
 
@@ -19,12 +19,13 @@ use super::shard::ShardArgs;
 use super::urdf_args::UrdfToolArgs;
 use clap::Args;
 use image::{ImageBuffer, ImageFormat, Luma};
+use kinseg_kinematics::readers::bag::{read_recording, BagOptions};
 use kinseg_kinematics::readers::matrix::Layout;
 use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, ArmKinematics, JointTrajectory, Psm, Rig};
+use kinseg_kinematics::{ArmKind, JointTrajectory, Rig};
 use kinseg_render::{
     render_steps_par, Camera, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder,
-    StereoView, ToolModel,
+    StereoView,
 };
 
 /// Arguments of `kinseg render`.
@@ -40,10 +41,26 @@ pub struct RenderArgs {
     /// ECM joint recording (4×N): moves the camera. Without it the camera stays where the rig puts it.
     #[arg(long, value_name = "FILE")]
     pub ecm: Option<PathBuf>,
-    /// Rig TOML (arm bases, scope); default: SPEC §2's simulated set-up joints.
+    /// A recording of every arm at once: a ROS1 `.bag`, a ROS 2 bag (its folder, or the `.mcap` / `.db3` file).
+    /// Every PSM and the ECM in it are rendered on one time grid (see --period-ms).
+    #[arg(long, value_name = "BAG", conflicts_with_all = ["psm1", "psm2", "ecm", "layout"])]
+    pub bag: Option<PathBuf>,
+    /// With --bag: the time grid's period (ms); default: the message times of the bag's first arm (by name).
+    #[arg(long, value_name = "MS", requires = "bag")]
+    pub period_ms: Option<f64>,
+    /// With --bag: the arms to render (`PSM1,PSM2,ECM`, case-insensitive); default: every PSM and ECM found.
+    #[arg(long, value_name = "LIST", requires = "bag")]
+    pub bag_arms: Option<String>,
+    /// With --bag: time messages by when the recorder received them, not by their header stamps.
+    #[arg(long, requires = "bag")]
+    pub use_record_time: bool,
+    /// Rig file (arm bases, scope): kinseg TOML, or dVRK JSON (console/system `base_frame`, suj-fixed.json,
+    /// dvrk_camera_registration `PSMn-registration-*.json`); default: SPEC §2's simulated set-up joints.
     #[arg(long, value_name = "FILE")]
     pub rig: Option<PathBuf>,
-    /// Camera TOML (fx, fy, cx, cy, width, height, optional [distortion], baseline_m); default: 720×576, 60° HFOV.
+    /// Camera file: kinseg TOML (fx, fy, cx, cy, width, height, optional [distortion], baseline_m), ROS camera_info
+    /// YAML, OpenCV FileStorage YAML/XML; a stereo pair as `left.yaml,right.yaml` (ROS) or
+    /// `intrinsics.yml,extrinsics.yml` (OpenCV); default: 720×576, 60° HFOV.
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
     /// Tool TOML with user meshes (STL/OBJ/DAE attached to DH frames); default: the procedural Large Needle Driver.
@@ -61,7 +78,7 @@ pub struct RenderArgs {
     /// Supersampling factor per axis (1 … 8): each pixel is set where most of its sub-pixels are covered.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub supersample: u32,
-    /// Which camera of a stereo pair (`right` needs `baseline_m` in the camera file).
+    /// Which camera of a stereo pair (`right` needs a baseline: `baseline_m`, a camera_info pair or OpenCV's `T`).
     #[arg(long, default_value = "left", value_name = "left|right")]
     pub view: String,
     /// Near clipping plane (m): geometry closer to the camera plane is cut away.
@@ -87,28 +104,14 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let layout: Option<Layout> = args.layout.as_deref().map(str::parse).transpose()?;
     let view: StereoView = args.view.parse()?;
     let camera = match &args.camera {
-        Some(p) => Camera::from_toml_file(p)?,
+        Some(p) => Camera::from_files(&kinseg_render::camera_files::split_camera_paths(p), view)?,
         None => Camera::default(),
     };
     let rig = match &args.rig {
-        Some(p) => Rig::from_toml_file(p)?,
+        Some(p) => Rig::from_file(p)?,
         None => Rig::default(),
     };
-    if args.urdf.urdf.is_some() && args.tool.is_some() {
-        bail!("--urdf and --tool both describe the instrument: give one");
-    }
-    let (arm, model): (Arc<dyn ArmKinematics>, Arc<ToolModel>) =
-        match (args.urdf.load()?, &args.tool) {
-            (Some(urdf), _) => (Arc::new(urdf.arm), urdf.model),
-            (None, Some(p)) => (
-                Arc::new(Psm::large_needle_driver()),
-                Arc::new(ToolModel::from_toml_file(p)?),
-            ),
-            (None, None) => (
-                Arc::new(Psm::large_needle_driver()),
-                Arc::new(ToolModel::large_needle_driver()),
-            ),
-        };
+    let (arm, model) = super::urdf_args::instrument(&args.urdf, args.tool.as_deref())?;
     let options = RasterOptions {
         z_near_m: args.z_near_m,
         supersample: args.supersample,
@@ -117,25 +120,35 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     options.validate()?;
 
     // Recordings, checked before anything is rendered.
-    let mut arms: Vec<(&str, JointTrajectory)> = Vec::new();
-    for (name, path) in [("PSM1", &args.psm1), ("PSM2", &args.psm2)] {
-        if let Some(path) = path {
-            let t = read_trajectory(path, ArmKind::Psm, layout)?;
-            t.check_psm(&*arm, args.allow_out_of_limits)?;
-            arms.push((name, t));
+    let (arms, ecm) = match &args.bag {
+        Some(bag) => bag_arms(args, bag)?,
+        None => {
+            let mut arms: Vec<(String, JointTrajectory)> = Vec::new();
+            for (name, path) in [("PSM1", &args.psm1), ("PSM2", &args.psm2)] {
+                if let Some(path) = path {
+                    arms.push((
+                        name.to_string(),
+                        read_trajectory(path, ArmKind::Psm, layout)?,
+                    ));
+                }
+            }
+            let ecm = args
+                .ecm
+                .as_ref()
+                .map(|path| read_trajectory(path, ArmKind::Ecm, layout))
+                .transpose()?;
+            (arms, ecm)
         }
-    }
-    if arms.is_empty() {
-        bail!("nothing to render: give --psm1 and/or --psm2 with a joint recording");
-    }
-    let ecm = match &args.ecm {
-        Some(path) => {
-            let t = read_trajectory(path, ArmKind::Ecm, layout)?;
-            t.check_chain(rig.ecm_chain(), args.allow_out_of_limits)?;
-            Some(t)
-        }
-        None => None,
     };
+    if arms.is_empty() {
+        bail!("nothing to render: give --psm1 and/or --psm2 with a joint recording, or --bag");
+    }
+    for (_, t) in &arms {
+        t.check_psm(&*arm, args.allow_out_of_limits)?;
+    }
+    if let Some(t) = &ecm {
+        t.check_chain(rig.ecm_chain(), args.allow_out_of_limits)?;
+    }
     let num_steps = arms[0].1.num_steps();
     for t in arms.iter().map(|(_, t)| t).chain(ecm.as_ref()) {
         if t.num_steps() != num_steps {
@@ -158,7 +171,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     }
     let builder = SceneBuilder::with_arm(rig, arm, model).with_view(&camera, view)?;
     builder
-        .check_arms(arms.iter().map(|(n, _)| *n))
+        .check_arms(arms.iter().map(|(n, _)| n.as_str()))
         .with_context(|| match &args.rig {
             Some(p) => format!("{}: the rig does not place every recorded arm", p.display()),
             None => "the default rig does not place every recorded arm".to_string(),
@@ -201,15 +214,15 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         steps.len(),
         |k, scene| {
             let step = steps[k];
-            let mut qs: [(&str, &[f64]); 2] = [("", &[]); 2];
-            for (slot, (name, t)) in qs.iter_mut().zip(&arms) {
-                *slot = (name, t.step(step).unwrap_or_default());
-            }
+            let qs: Vec<(&str, &[f64])> = arms
+                .iter()
+                .map(|(name, t)| (name.as_str(), t.step(step).unwrap_or_default()))
+                .collect();
             let ecm_q = ecm
                 .as_ref()
                 .and_then(|t| t.step(step))
                 .and_then(|q| <[f64; 4]>::try_from(q).ok());
-            builder.build_into(&qs[..arms.len()], ecm_q.as_ref(), scene)
+            builder.build_into(&qs, ecm_q.as_ref(), scene)
         },
         |k, frame| {
             let name = format!("{:0digits$}.png", steps[k]);
@@ -232,6 +245,46 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Named PSM recordings and the ECM's, all of one length.
+type Recordings = (Vec<(String, JointTrajectory)>, Option<JointTrajectory>);
+
+/// The PSMs and the ECM of `--bag`, on one time grid.
+fn bag_arms(args: &RenderArgs, bag: &Path) -> anyhow::Result<Recordings> {
+    let period_s = match args.period_ms {
+        Some(ms) if ms.is_finite() && ms > 0.0 => Some(ms * 1e-3),
+        Some(ms) => bail!("--period-ms {ms}: expected a positive number of milliseconds"),
+        None => None,
+    };
+    let options = BagOptions {
+        arms: args
+            .bag_arms
+            .as_deref()
+            .map(|l| {
+                l.split(',')
+                    .map(|a| a.trim().to_string())
+                    .filter(|a| !a.is_empty())
+                    .collect()
+            })
+            .unwrap_or_default(),
+        period_s,
+        use_record_time: args.use_record_time,
+    };
+    let recording = read_recording(bag, &options)?;
+    let mut psms = Vec::new();
+    let mut ecm = None;
+    for (name, t) in recording.arms() {
+        match t.kind {
+            ArmKind::Psm => psms.push((name.to_string(), t.clone())),
+            ArmKind::Ecm if ecm.is_none() => ecm = Some(t.clone()),
+            ArmKind::Ecm => bail!(
+                "{}: holds several ECMs; choose one with --bag-arms",
+                bag.display()
+            ),
+        }
+    }
+    Ok((psms, ecm))
 }
 
 fn write_frame(

@@ -6,17 +6,20 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg_data::{Dataset, Split};
+use kinseg_data::Split;
 use kinseg_model::{load_split, LossKind, ModelKind, TrainConfig};
 
+use super::dataset_args::DatasetArgs;
 use super::progress::TrainProgress;
 
 /// Arguments of `kinseg train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// Dataset folder (with `manifest.toml`).
+    /// Dataset: a folder with `manifest.toml`, or an EndoVis 2017 or 2018 root (see --format).
     #[arg(long)]
     data: PathBuf,
+    #[command(flatten)]
+    dataset: DatasetArgs,
     /// Network: ternausnet11, rasnet or dual.
     #[arg(long)]
     model: String,
@@ -124,8 +127,12 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     };
     // Before reading any frame: a batch that cannot fit in memory is refused now, not by an abort later.
     kinseg_model::check_memory(&cfg)?;
-    let ds = Dataset::open(&args.data)
-        .with_context(|| format!("{}: cannot open the dataset", args.data.display()))?;
+    let opened = args.dataset.open(&args.data)?;
+    if model.needs_sim_mask() {
+        opened.require_sim_masks(&[model.as_str()])?;
+    }
+    opened.require_ground_truth("training")?;
+    let ds = opened.dataset;
     let need_sim = model.needs_sim_mask();
     let train = load_split(&ds, Split::Train, h as u32, w as u32, need_sim)?;
     let val = load_split(&ds, Split::Val, h as u32, w as u32, need_sim)?;

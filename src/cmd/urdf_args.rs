@@ -1,10 +1,13 @@
-//! The options that select a URDF robot for `kinseg render` and `kinseg synth`: one definition, flattened into
-//! both.
+//! The options that select a URDF robot for `kinseg render`, `kinseg ingest` and `kinseg synth`: one definition,
+//! flattened into each, and the one place that picks the instrument from them.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use anyhow::bail;
 use clap::Args;
-use kinseg_render::{UrdfTool, UrdfToolOptions};
+use kinseg_kinematics::{ArmKinematics, Psm};
+use kinseg_render::{ToolModel, UrdfTool, UrdfToolOptions};
 
 /// Draw the tools from a robot description instead of the procedural Large Needle Driver on the DH chain.
 #[derive(Debug, Args)]
@@ -51,4 +54,26 @@ impl UrdfToolArgs {
         };
         Ok(Some(UrdfTool::load(path, &options)?))
     }
+}
+
+/// The arm's kinematics and the instrument drawn: the URDF's (`--urdf`), the DH chain with a tool file's meshes
+/// (`--tool`), or the DH chain with the procedural Large Needle Driver.
+pub fn instrument(
+    urdf: &UrdfToolArgs,
+    tool: Option<&Path>,
+) -> anyhow::Result<(Arc<dyn ArmKinematics>, Arc<ToolModel>)> {
+    if urdf.urdf.is_some() && tool.is_some() {
+        bail!("--urdf and --tool both describe the instrument: give one");
+    }
+    Ok(match (urdf.load()?, tool) {
+        (Some(urdf), _) => (Arc::new(urdf.arm), urdf.model),
+        (None, Some(p)) => (
+            Arc::new(Psm::large_needle_driver()),
+            Arc::new(ToolModel::from_toml_file(p)?),
+        ),
+        (None, None) => (
+            Arc::new(Psm::large_needle_driver()),
+            Arc::new(ToolModel::large_needle_driver()),
+        ),
+    })
 }

@@ -1,16 +1,22 @@
-//! kinseg-data: dataset layouts and manifests, preprocessing (crop, resize to 256×320), fBm smoke and the
-//! synthetic dVRK dataset generator (SPEC §4).
+//! kinseg-data: dataset layouts and manifests (kinseg's, EndoVis 2017 and 2018), preprocessing (crop, resize
+//! to 256×320), fBm smoke and the synthetic dVRK dataset generator (SPEC §4).
 
+pub mod endovis;
 pub mod error;
+pub mod ingest;
 pub mod manifest;
 pub mod preprocess;
 pub mod smoke;
 pub mod synth;
 
+pub use endovis::{
+    open_endovis2017, open_endovis2018, read_endovis2018_tool_colours, DatasetFormat, EndoVisSplit,
+    ENDOVIS2018_TOOL_CLASSES,
+};
 pub use error::DataError;
 pub use manifest::{
-    load_ground_truth, natural_cmp, open_endovis2017, read_gray, read_rgb, Dataset, FrameRecord,
-    KinematicsFiles, Manifest, Split, Video, VideoEntry,
+    load_ground_truth, natural_cmp, read_gray, read_rgb, Dataset, FrameRecord, KinematicsFiles,
+    LabelEncoding, Manifest, Split, Video, VideoEntry,
 };
 pub use preprocess::{Crop, Preprocess, DVRK_SD_CROP, ENDOVIS_CROP};
 pub use smoke::{

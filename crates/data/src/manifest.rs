@@ -19,7 +19,7 @@
 //! name = "video01"
 //! split = "train"              # train | val | test
 //! frames = "video01/frames"    # folders and files relative to the manifest's folder (or absolute)
-//! ground_truth = "video01/ground_truth"
+//! ground_truth = "video01/ground_truth"   # optional (a recording without ground truth yet)
 //! simulation = "video01/simulation"        # optional
 //! ground_truth_name = "{stem}.png"         # optional: how a frame's stem maps to its mask's file name
 //! simulation_name = "{stem}.png"           # optional
@@ -34,10 +34,8 @@
 //! A manifest can point anywhere, so releases whose layout is not ours (UCL's) are read by writing one.
 //! Opening checks everything and reports every problem at once, each with its path.
 //!
-//! # EndoVis 2017
-//! [`open_endovis2017`] reads `instrument_dataset_K/left_frames/frameNNN.png` with the masks
-//! `instrument_dataset_K/ground_truth/<Tool>_labels/frameNNN.png`; a pixel is tool when any label image but
-//! `Other_labels` is non-zero there.
+//! EndoVis 2017 and 2018 are read in their own layouts by [`crate::endovis`]; [`Dataset::open_any`] opens
+//! any of the three.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -140,8 +138,10 @@ pub struct VideoEntry {
     pub split: Split,
     /// Frames folder.
     pub frames: PathBuf,
-    /// Ground-truth folder.
-    pub ground_truth: PathBuf,
+    /// Ground-truth folder (absent for a recording without ground truth yet, e.g. one `kinseg ingest` wrote:
+    /// `predict` runs on it, `train` and `compare` ask for ground truth).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_truth: Option<PathBuf>,
     /// Simulated-mask folder.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<PathBuf>,
@@ -190,6 +190,18 @@ pub struct FrameRecord {
     pub ground_truth: Vec<PathBuf>,
     /// The simulated mask.
     pub simulation: Option<PathBuf>,
+    /// How the ground-truth images mark tool pixels.
+    pub ground_truth_encoding: LabelEncoding,
+}
+
+/// How a frame's ground-truth images mark tool pixels.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum LabelEncoding {
+    /// Tool where the image's grey value is non-zero: kinseg's 0/255 masks, EndoVis 2017's part values.
+    #[default]
+    NonZero,
+    /// Tool where the pixel's RGB colour is one of these: EndoVis 2018's colour-coded class labels.
+    Colours(Vec<[u8; 3]>),
 }
 
 /// One video with its frames (resolved, validated).
@@ -297,7 +309,7 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 }
 
 /// PNG files in `dir`, naturally sorted, as (stem, path).
-fn pngs(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
+pub(crate) fn pngs(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
     let mut out = Vec::new();
     for entry in std::fs::read_dir(dir)? {
         let path = entry?.path();
@@ -323,7 +335,7 @@ fn join(base: &Path, p: &Path) -> PathBuf {
     }
 }
 
-fn size_of(path: &Path, problems: &mut Vec<String>) -> Option<(u32, u32)> {
+pub(crate) fn size_of(path: &Path, problems: &mut Vec<String>) -> Option<(u32, u32)> {
     match image::image_dimensions(path) {
         Ok(d) => Some(d),
         Err(e) => {
@@ -378,7 +390,7 @@ fn resolve_video(
 ) -> Option<Video> {
     let before = problems.len();
     let frames_dir = join(base, &e.frames);
-    let gt_dir = join(base, &e.ground_truth);
+    let gt_dir = e.ground_truth.as_deref().map(|p| join(base, p));
     let sim_dir = e.simulation.as_deref().map(|p| join(base, p));
     let frames = match pngs(&frames_dir) {
         Ok(f) if f.is_empty() => {
@@ -399,7 +411,7 @@ fn resolve_video(
             Vec::new()
         }
     };
-    for dir in std::iter::once(&gt_dir).chain(sim_dir.as_ref()) {
+    for dir in gt_dir.iter().chain(sim_dir.as_ref()) {
         if !dir.is_dir() {
             problems.push(format!(
                 "{}: folder of video {} does not exist",
@@ -415,7 +427,9 @@ fn resolve_video(
     };
     let mut video_size = None;
     for (stem, frame) in &frames {
-        let gt = gt_dir.join(mask_name(e.ground_truth_name.as_deref(), stem));
+        let gt = gt_dir
+            .as_ref()
+            .map(|d| d.join(mask_name(e.ground_truth_name.as_deref(), stem)));
         let sim = sim_dir
             .as_ref()
             .map(|d| d.join(mask_name(e.simulation_name.as_deref(), stem)));
@@ -434,8 +448,10 @@ fn resolve_video(
                 reference.1
             ));
         }
-        for (kind, mask) in
-            std::iter::once(("ground truth", &gt)).chain(sim.iter().map(|s| ("simulated mask", s)))
+        for (kind, mask) in gt
+            .iter()
+            .map(|g| ("ground truth", g))
+            .chain(sim.iter().map(|s| ("simulated mask", s)))
         {
             if !mask.is_file() {
                 if mask.parent().is_some_and(Path::is_dir) {
@@ -462,8 +478,9 @@ fn resolve_video(
         records.push(FrameRecord {
             name: stem.clone(),
             frame: frame.clone(),
-            ground_truth: vec![gt],
+            ground_truth: gt.into_iter().collect(),
             simulation: sim,
+            ground_truth_encoding: LabelEncoding::NonZero,
         });
     }
     let kinematics = e.kinematics.as_ref().map(|k| KinematicsFiles {
@@ -526,17 +543,14 @@ fn check_kinematics(k: &KinematicsFiles, frames: usize, video: &str, problems: &
     }
 }
 
-/// Reads a frame's ground truth: the union (non-zero = tool) of its label images, as a 0/255 mask.
+/// Reads a frame's ground truth: the union of its label images' tool pixels (as its
+/// [`LabelEncoding`] says), as a 0/255 mask.
 pub fn load_ground_truth(record: &FrameRecord) -> Result<GrayImage, DataError> {
     let mut out: Option<GrayImage> = None;
     for path in &record.ground_truth {
-        let m = read_gray(path)?;
+        let m = tool_pixels(path, &record.ground_truth_encoding)?;
         match &mut out {
-            None => {
-                out = Some(GrayImage::from_fn(m.width(), m.height(), |x, y| {
-                    image::Luma([if m.get_pixel(x, y).0[0] != 0 { 255 } else { 0 }])
-                }))
-            }
+            None => out = Some(m),
             Some(acc) => {
                 if acc.dimensions() != m.dimensions() {
                     return Err(DataError::Invalid(format!(
@@ -558,9 +572,32 @@ pub fn load_ground_truth(record: &FrameRecord) -> Result<GrayImage, DataError> {
     }
     out.ok_or_else(|| {
         DataError::Invalid(format!(
-            "{}: frame has no ground-truth image",
+            "{}: frame has no ground-truth image (a recording's dataset has none until a green-screen take is \
+             added: kinseg groundtruth, then `ground_truth` in the manifest)",
             record.frame.display()
         ))
+    })
+}
+
+/// One label image's tool pixels as a 0/255 mask.
+fn tool_pixels(path: &Path, encoding: &LabelEncoding) -> Result<GrayImage, DataError> {
+    Ok(match encoding {
+        LabelEncoding::NonZero => {
+            let mut m = read_gray(path)?;
+            for p in m.iter_mut() {
+                if *p != 0 {
+                    *p = 255;
+                }
+            }
+            m
+        }
+        LabelEncoding::Colours(colours) => {
+            let rgb = read_rgb(path)?;
+            GrayImage::from_fn(rgb.width(), rgb.height(), |x, y| {
+                let c = rgb.get_pixel(x, y).0;
+                image::Luma([if colours.contains(&c) { 255 } else { 0 }])
+            })
+        }
     })
 }
 
@@ -583,117 +620,4 @@ fn decode(path: &Path) -> Result<image::DynamicImage, DataError> {
         path: path.to_path_buf(),
         message: e.to_string(),
     })
-}
-
-/// Reads the EndoVis 2017 training layout under `root` (`instrument_dataset_K/…`). Videos are split as
-/// `splits` says (by dataset folder name, e.g. `instrument_dataset_1 → Train`); unlisted ones go to `Test`.
-pub fn open_endovis2017(
-    root: &Path,
-    splits: &BTreeMap<String, Split>,
-) -> Result<Dataset, DataError> {
-    let mut problems = Vec::new();
-    let mut dirs: Vec<PathBuf> = match std::fs::read_dir(root) {
-        Ok(rd) => rd
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.is_dir()
-                    && p.file_name()
-                        .is_some_and(|n| n.to_string_lossy().starts_with("instrument_dataset_"))
-            })
-            .collect(),
-        Err(source) => {
-            return Err(DataError::Read {
-                path: root.to_path_buf(),
-                source,
-            })
-        }
-    };
-    dirs.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
-    if dirs.is_empty() {
-        problems.push(format!(
-            "{}: no instrument_dataset_K folders",
-            root.display()
-        ));
-    }
-    let mut videos = Vec::new();
-    for dir in dirs {
-        let name = dir
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
-        let frames_dir = dir.join("left_frames");
-        let gt_root = dir.join("ground_truth");
-        let frames = match pngs(&frames_dir) {
-            Ok(f) => f,
-            Err(e) => {
-                problems.push(format!("{}: cannot read ({e})", frames_dir.display()));
-                continue;
-            }
-        };
-        let mut label_dirs: Vec<PathBuf> = match std::fs::read_dir(&gt_root) {
-            Ok(rd) => rd
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    p.is_dir()
-                        && p.file_name().is_some_and(|n| {
-                            let n = n.to_string_lossy();
-                            n.ends_with("_labels") && n != "Other_labels"
-                        })
-                })
-                .collect(),
-            Err(e) => {
-                problems.push(format!("{}: cannot read ({e})", gt_root.display()));
-                continue;
-            }
-        };
-        label_dirs.sort();
-        let mut records = Vec::new();
-        let mut size = None;
-        for (stem, frame) in frames {
-            let file = format!("{stem}.png");
-            let gts: Vec<PathBuf> = label_dirs
-                .iter()
-                .map(|d| d.join(&file))
-                .filter(|p| p.is_file())
-                .collect();
-            if gts.is_empty() {
-                problems.push(format!(
-                    "{}: no label image for this frame under {}",
-                    frame.display(),
-                    gt_root.display()
-                ));
-            }
-            if size.is_none() {
-                size = size_of(&frame, &mut problems);
-            }
-            records.push(FrameRecord {
-                name: stem,
-                frame,
-                ground_truth: gts,
-                simulation: None,
-            });
-        }
-        videos.push(Video {
-            split: splits.get(&name).copied().unwrap_or(Split::Test),
-            name,
-            frames: records,
-            kinematics: None,
-            rig: None,
-            camera: None,
-            frame_size: size.unwrap_or((0, 0)),
-        });
-    }
-    if problems.is_empty() {
-        Ok(Dataset {
-            source: root.to_path_buf(),
-            name: "EndoVis 2017".into(),
-            videos,
-        })
-    } else {
-        Err(DataError::Dataset {
-            root: root.to_path_buf(),
-            problems,
-        })
-    }
 }

@@ -701,7 +701,7 @@ fn video_entry(name: &str, split: Split) -> VideoEntry {
         name: name.to_string(),
         split,
         frames: rel("frames"),
-        ground_truth: rel("ground_truth"),
+        ground_truth: Some(rel("ground_truth")),
         simulation: Some(rel("simulation")),
         ground_truth_name: None,
         simulation_name: None,
@@ -717,23 +717,28 @@ fn video_entry(name: &str, split: Split) -> VideoEntry {
     }
 }
 
-/// A joint matrix in the paper's layout (rows = joints, columns = time steps), values in Rust's shortest
-/// round-trip form so that reading the file gives back the exact `f64`s that were rendered.
-fn matrix_text(header: &str, steps: &[[f64; 7]], joints: usize) -> String {
+/// A joint matrix in the paper's layout (rows = joints, columns = time steps: the first `joints` values of each
+/// step), values in Rust's shortest round-trip form so that reading the file gives back the exact `f64`s that were
+/// rendered.
+pub(crate) fn matrix_text<S: AsRef<[f64]>>(header: &str, steps: &[S], joints: usize) -> String {
     let mut s = format!("# {header}\n");
     for j in 0..joints {
-        let row: Vec<String> = steps.iter().map(|q| format!("{}", q[j])).collect();
+        let row: Vec<String> = steps
+            .iter()
+            .filter_map(|q| q.as_ref().get(j))
+            .map(|v| format!("{v}"))
+            .collect();
         s.push_str(&row.join(" "));
         s.push('\n');
     }
     s
 }
 
-fn write_text_atomic(path: &Path, text: &str) -> Result<(), DataError> {
+pub(crate) fn write_text_atomic(path: &Path, text: &str) -> Result<(), DataError> {
     kinseg_groundtruth::write_bytes_atomic(path, text.as_bytes()).map_err(DataError::from)
 }
 
-fn mkdir(path: &Path) -> Result<(), DataError> {
+pub(crate) fn mkdir(path: &Path) -> Result<(), DataError> {
     std::fs::create_dir_all(path).map_err(|source| DataError::Write {
         path: path.to_path_buf(),
         source,

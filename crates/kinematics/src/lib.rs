@@ -22,6 +22,7 @@ pub mod presets;
 pub mod psm;
 pub mod readers;
 pub mod rig;
+pub mod rig_files;
 pub mod source;
 pub mod urdf;
 pub mod urdf_arm;

@@ -1,19 +1,27 @@
 //! The dVRK arms of SPEC §2: the PSM with the Large Needle Driver 400006 and the ECM with its three scopes.
 //!
-//! Values are sawIntuitiveResearchKit's `share/kinematic/psm.json`, `share/tool/LARGE_NEEDLE_DRIVER_400006.json`
-//! and `share/kinematic/ecm.json`, with the yaw limit of SPEC §2 (±1.588 rad, the PSM's mechanical range; newer
-//! JSON files widen it to ±4.712). dVRK writes 1.5708 for π/2 and so do we: the difference is ≤ 1.2 µm at the tip.
+//! Values are sawIntuitiveResearchKit's `share/kinematic/PSM.json`, `share/tool/LARGE_NEEDLE_DRIVER_400006.json`
+//! and `share/kinematic/ECM.json` (2.4.0; 2.3.1's `psm.json` and `ecm.json` hold the same numbers). The PSM's yaw
+//! limit is ±1.588 rad as there (2.0.0's `psm.json` wrote ±4.71239).
+//!
+//! The dVRK writes 1.5708 for π/2. Like cisst when it reads a link (see [`cisst_alpha_rad`]), the presets take an
+//! `alpha` of ±1.5708 as exactly ±π/2 and keep every `offset` literal (1.5708), so they equal the links read from
+//! the dVRK's files by [`crate::dvrk_json`] bit for bit. Measured with numpy (`tests/fixtures/cisst_fk/
+//! make_fixture.py`, 7 values per joint over the PSM's joint limits, 117 649 poses): keeping `alpha` literal too
+//! would move the PSM tip by up to 2.27 µm (2.266e-6 m); taking both `alpha` and `offset` as exact π/2 by up to
+//! 1.24 µm.
 
-// The dVRK's own files write 1.5708 for π/2 and kinseg reproduces them exactly (SPEC §2).
+// The dVRK's own files write 1.5708 for π/2 and kinseg reproduces them as cisst reads them (SPEC §2).
 #![allow(clippy::approx_constant)]
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::dh::{DhLink, Joint, JointKind, SerialChain};
+use crate::dh::{isometry_from_rows, DhLink, Joint, JointKind, SerialChain};
+use crate::dvrk_json::cisst_alpha_rad;
 use crate::error::KinematicsError;
 
-/// dVRK's literal for π/2.
-pub const HALF_PI_DVRK: f64 = 1.5708;
+/// dVRK's literal for π/2, as its files write it (`offset` keeps it; `alpha` is snapped by [`cisst_alpha_rad`]).
+pub const HALF_PI_DVRK: f64 = crate::dvrk_json::DVRK_HALF_PI_LITERAL;
 
 /// Distance from the wrist-yaw axis (`measured_cp`) to the jaw tip along tip z (m).
 pub const LND_JAW_TIP_M: f64 = 0.0102;
@@ -35,9 +43,16 @@ fn rot_rows(rows: [[f64; 3]; 3]) -> Isometry3<f64> {
     )
 }
 
-/// The PSM tool-tip offset of the Large Needle Driver: no translation, tip z along the jaws.
+/// The PSM tool-tip offset of the Large Needle Driver: no translation, tip z along the jaws. Built by
+/// [`isometry_from_rows`], as the JSON reader builds a tool file's `tooltip_offset`, so both are the same pose bit for
+/// bit.
 pub fn lnd_tool_tip_offset() -> Isometry3<f64> {
-    rot_rows([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    isometry_from_rows(
+        &[[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]],
+        &[0.0; 3],
+        "Large Needle Driver tool-tip offset",
+    )
+    .expect("a signed permutation matrix with determinant +1 is a rotation")
 }
 
 /// The PSM's three arm links (yaw, pitch, insertion).
@@ -45,7 +60,7 @@ pub fn psm_arm_links() -> Vec<DhLink> {
     use JointKind::{Prismatic, Revolute};
     vec![
         DhLink::new(
-            HALF_PI_DVRK,
+            cisst_alpha_rad(HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -53,7 +68,7 @@ pub fn psm_arm_links() -> Vec<DhLink> {
             joint("outer_yaw", Revolute, -1.588, 1.588),
         ),
         DhLink::new(
-            -HALF_PI_DVRK,
+            cisst_alpha_rad(-HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -61,7 +76,7 @@ pub fn psm_arm_links() -> Vec<DhLink> {
             joint("outer_pitch", Revolute, -0.925025, 0.925025),
         ),
         DhLink::new(
-            HALF_PI_DVRK,
+            cisst_alpha_rad(HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -84,7 +99,7 @@ pub fn lnd_tool_links() -> Vec<DhLink> {
             joint("outer_roll", Revolute, -4.53786, 4.53786),
         ),
         DhLink::new(
-            -HALF_PI_DVRK,
+            cisst_alpha_rad(-HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -92,7 +107,7 @@ pub fn lnd_tool_links() -> Vec<DhLink> {
             joint("outer_wrist_pitch", Revolute, -1.39626, 1.39626),
         ),
         DhLink::new(
-            -HALF_PI_DVRK,
+            cisst_alpha_rad(-HALF_PI_DVRK),
             0.0091,
             0.0,
             0.0,
@@ -112,7 +127,7 @@ pub fn ecm_links() -> Vec<DhLink> {
     use JointKind::{Prismatic, Revolute};
     vec![
         DhLink::new(
-            HALF_PI_DVRK,
+            cisst_alpha_rad(HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -120,7 +135,7 @@ pub fn ecm_links() -> Vec<DhLink> {
             joint("yaw", Revolute, -1.5708, 1.5708),
         ),
         DhLink::new(
-            -HALF_PI_DVRK,
+            cisst_alpha_rad(-HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,
@@ -128,7 +143,7 @@ pub fn ecm_links() -> Vec<DhLink> {
             joint("pitch", Revolute, -0.76794, 1.1344),
         ),
         DhLink::new(
-            HALF_PI_DVRK,
+            cisst_alpha_rad(HALF_PI_DVRK),
             0.0,
             0.0,
             0.0,

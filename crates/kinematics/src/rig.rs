@@ -202,6 +202,13 @@ impl Rig {
         Ok(dvrk_camera_to_opencv() * self.psm_base_in_camera(arm, ecm_q)?)
     }
 
+    /// Reads a rig from a file in any format kinseg accepts: its own TOML (`.toml`), or a dVRK JSON file
+    /// (`.json`: console/system configuration, fixed set-up joints, `dvrk_camera_registration` result; see
+    /// [`crate::rig_files`]). Without either extension the content decides (`{` first: JSON).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        crate::rig_files::rig_from_file(path)
+    }
+
     /// Reads a rig from a TOML file.
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::io(path, e))?;

@@ -362,6 +362,20 @@ impl Camera {
         }
     }
 
+    /// Reads a camera from a file in any format kinseg accepts: its TOML (`.toml`), a ROS `camera_info` YAML, an
+    /// OpenCV FileStorage YAML (`.yaml`/`.yml`) or XML (`.xml`); without those extensions the content decides.
+    /// A stereo file gives the left camera (see [`crate::camera_files`]).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        crate::camera_files::camera_from_file(path, StereoView::Left)
+    }
+
+    /// Reads a camera from one file or two (a ROS `camera_info` pair, left then right, or OpenCV's
+    /// `intrinsics.yml` + `extrinsics.yml`), holding the intrinsics of `view`'s camera and the pair's baseline
+    /// (see [`crate::camera_files`]).
+    pub fn from_files<P: AsRef<Path>>(paths: &[P], view: StereoView) -> Result<Self> {
+        crate::camera_files::camera_from_files(paths, view)
+    }
+
     /// Reads a camera from a TOML file (see the module docs) and validates it; errors name the file and field.
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| RenderError::io(path, e))?;

@@ -23,6 +23,7 @@
 
 pub mod batch;
 pub mod camera;
+pub mod camera_files;
 pub mod error;
 pub mod geometry;
 pub mod raster;

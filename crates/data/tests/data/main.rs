@@ -2,6 +2,8 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod endovis;
+mod ingest;
 mod manifest;
 mod no_panic;
 mod preprocess;

@@ -256,7 +256,10 @@ fn endovis_2017_layout_unions_labels_except_other() {
     .unwrap();
     let e = open_endovis2017(root, &splits).unwrap_err().to_string();
     assert!(
-        e.contains("instrument_dataset_2/left_frames/frame000.png: no label image"),
+        e.contains(
+            "instrument_dataset_2/ground_truth/Left_Large_Needle_Driver_labels/frame000.png: label image of \
+             frame"
+        ) && e.contains("instrument_dataset_2/left_frames/frame000.png is missing"),
         "{e}"
     );
 }

@@ -1,4 +1,22 @@
-//! ROS1 bags of dVRK joint states (read with the `rosbag` crate), several arms resampled onto one time grid.
+//! ROS recordings of dVRK joint states and camera images — ROS1 bags, ROS 2 bags (MCAP or sqlite3) — behind one
+//! reader: several arms resampled onto one time grid ([`read_recording`]), one arm's raw messages
+//! ([`read_arm_messages`], [`read_arm_series`]), camera images ([`read_image_messages`]) and the topic list
+//! ([`bag_topics`]).
+//!
+//! # Containers
+//! | path | read as |
+//! |---|---|
+//! | `*.bag` (or any file starting with `#ROSBAG V2.0`) | ROS1 bag (the `rosbag` crate), chunks bz2/lz4/none |
+//! | a folder with `metadata.yaml` | ROS 2 bag: `storage_identifier` `mcap` or `sqlite3`, the files of `relative_file_paths` in order |
+//! | a folder without `metadata.yaml` | its `.mcap` / `.db3` files, in name order |
+//! | `*.mcap` (or starting with the MCAP magic) | one MCAP file (the `mcap` crate), messages `cdr` or `ros1` |
+//! | `*.db3` (or an SQLite database) | one ROS 2 sqlite3 file (`rusqlite`), messages `cdr` |
+//!
+//! Only the wanted topics are decoded: a ROS1 bag's index and an MCAP file's summary tell which chunks hold
+//! them, and the others are not decompressed; without an index the file is streamed one chunk at a time (see
+//! [`crate::readers::ros2`]). Message types are reported in the ROS1 spelling (`sensor_msgs/JointState`; ROS 2's
+//! `sensor_msgs/msg/JointState` is normalised to it). Messages are decoded by hand ([`crate::readers::rosmsg`]):
+//! ROS1 serialisation or CDR (little- or big-endian).
 //!
 //! # Topics
 //! For each arm `A` (`PSM1`, `PSM2`, `PSM3`, `ECM`: any name starting with `PSM` or `ECM`) the reader takes the first
@@ -6,13 +24,14 @@
 //!
 //! | dVRK | joints | jaw (PSMs only) |
 //! |---|---|---|
-//! | 2.x | `/A/measured_js` | `/A/jaw/measured_js` |
+//! | 2.x (ROS1 and ROS 2) | `/A/measured_js` | `/A/jaw/measured_js` |
 //! | 1.5–1.7 | `/dvrk/A/state_joint_current` | `/dvrk/A/state_jaw_current` |
 //! | 1.4 | `/dvrk/A/position_joint_current` or `/dvrk/A/joint_position_current` (PSM: 7 values, the jaw last) | — |
 //!
-//! Every topic must hold `sensor_msgs/JointState`, decoded by hand from the message bytes
-//! ([`decode_joint_state`]). Other topics (images, poses, the MTMs) are skipped without being decompressed when the
-//! bag's index tells which chunks hold which topics.
+//! dVRK 2.x publishes the same topic names on ROS 2 as on ROS1 (`/PSM1/measured_js`, `/PSM1/jaw/measured_js`,
+//! `/ECM/measured_js`; a leading namespace is not stripped). Every joint topic must hold `sensor_msgs/JointState`.
+//! Other topics (images, poses, the MTMs) are skipped. Camera topics are any topic of type `sensor_msgs/Image` or
+//! `sensor_msgs/CompressedImage` (e.g. `/camera/left/image_raw`, `/camera/left/image_raw/compressed`).
 //!
 //! # Joint order
 //! When `name[]` is filled, joints are keyed by name (2.x `outer_yaw`, `outer_pitch`, `outer_insertion`,
@@ -24,56 +43,74 @@
 //! 7th value. A jaw message holds one value, or a value named `jaw`.
 //!
 //! # Time
-//! A message's time is its header stamp, or its record time (when the recorder received it) when the stamp is zero
-//! or [`BagOptions::use_record_time`] is set. [`JointTrajectory::time_s`] holds absolute (epoch) seconds.
+//! A message's time is its header stamp, or its record time when the stamp is zero or
+//! [`BagOptions::use_record_time`] is set. The record time is when the recorder received it: a ROS1 bag's message
+//! time, an MCAP message's `log_time`, a `.db3` row's `timestamp`. All times are absolute (ns since the epoch;
+//! [`JointTrajectory::time_s`] holds epoch seconds). **Message order** is the container's order: file order for
+//! ROS1 and MCAP, record time (then row id) for `.db3`; a message whose stamp is earlier than its predecessor's
+//! stays where it is in [`read_arm_messages`] and [`read_arm_series`] ([`TopicSeries::out_of_order`] counts them)
+//! and is sorted into place for interpolation.
 //!
 //! # Alignment and resampling
-//! All topics of all arms read are resampled onto one grid: it starts at `t0`, the latest first message time of
-//! all those topics, and never passes the earliest last message time, so no topic is extrapolated. With
-//! [`BagOptions::period_s`] the grid is `t0 + k · round(period_s · 10⁹) ns` (the paper used 150 ms,
-//! [`PAPER_PERIOD_S`]); without it the grid is the message times of the first arm's joint topic inside that window
-//! (the first of [`BagOptions::arms`], or the first arm in sorted order). Every value — joints and jaw alike — is
-//! **linearly interpolated** between the two messages around a grid time (a message exactly at the grid time is
-//! taken as is). Linear interpolation keeps every value between its two neighbours (so inside joint limits when
-//! they are), needs no tuning and is what `numpy.interp` does, which the tests compare against. Between messages a
-//! few milliseconds apart (the dVRK publishes joint states at tens to hundreds of Hz) its error is small next to
-//! the arm-placement errors of SPEC §2; a recording with long gaps is interpolated across them without warning.
+//! [`read_recording`] resamples all topics of all arms read onto one grid: it starts at `t0`, the latest first
+//! message time of all those topics, and never passes the earliest last message time, so no topic is
+//! extrapolated. With [`BagOptions::period_s`] the grid is `t0 + k · round(period_s · 10⁹) ns` (the paper used
+//! 150 ms, [`PAPER_PERIOD_S`]); without it the grid is the message times of the first arm's joint topic inside that
+//! window (the first of [`BagOptions::arms`], or the first arm in sorted order). Every value — joints and jaw
+//! alike — is **linearly interpolated** between the two messages around a grid time ([`TopicSeries::sample_at`];
+//! a message exactly at the grid time is taken as is). Linear interpolation keeps every value between its two
+//! neighbours (so inside joint limits when they are), needs no tuning and is what `numpy.interp` does, which the
+//! tests compare against. Between messages a few milliseconds apart (the dVRK publishes joint states at tens to
+//! hundreds of Hz) its error is small next to the arm-placement errors of SPEC §2; a recording with long gaps is
+//! interpolated across them without warning ([`TopicSeries::max_gap_ns`] tells how long they are).
 //!
 //! # Errors
-//! Every error names the bag: a file that is not a ROS1 2.0 bag, a truncated or unindexed bag, an unknown arm or one
-//! without a joint topic (the message lists the topics found), a topic of another message type, a message that
-//! does not decode or has the wrong number of joints (topic and 1-based message index), a NaN or infinite joint
-//! value (topic, message index and `position[i]`; flagged here because interpolation would spread it to its
-//! neighbours), topics that do not overlap in time. Nothing panics on any input; a damaged index is bypassed by
-//! finding the connections in the chunks. `rosbag` reserves a compressed chunk's declared size (up to 4 GiB)
-//! before decompressing it, so every chunk's declared size is checked first ([`MAX_CHUNK_BYTES`]): a corrupt
-//! header is an error, not a 4 GiB allocation.
+//! Every error names the file; errors about a message name its topic and 1-based message index. A file that is not
+//! a bag of the kind its name says, a truncated or unindexed bag, an unknown arm or one without a joint topic (the
+//! message lists the topics found), a topic of another message type, a message that does not decode or has the
+//! wrong number of joints, a NaN or infinite joint value (with `position[i]`; flagged here because interpolation
+//! would spread it to its neighbours), topics that do not overlap in time, an image whose `step × height` exceeds
+//! its data. Nothing panics on any input. ROS1: a damaged index is bypassed by finding the connections in the
+//! chunks; `rosbag` reserves a compressed chunk's declared size (up to 4 GiB) before decompressing it, so every
+//! chunk's declared size is checked first ([`MAX_CHUNK_BYTES`]): a corrupt header is an error, not a 4 GiB
+//! allocation.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rosbag::{ChunkRecord, IndexRecord, MessageRecord, RosBag};
 
 use crate::error::{KinematicsError, Result};
 use crate::readers::csv::ns_to_seconds;
-use crate::readers::names;
+use crate::readers::ros2::{self, MessageVisitor, RawTopic, Storage};
+use crate::readers::rosmsg::{self, Encoding};
+use crate::readers::series::Role;
 use crate::source::{ArmKind, JointTrajectory, Recording};
+
+pub use crate::readers::rosmsg::{decode_joint_state, ImagePayload, JointStateMsg};
+pub use crate::readers::series::{ArmSeries, TopicSeries};
 
 /// The frame period of the paper's dataset (frames every 150 ms), in seconds.
 pub const PAPER_PERIOD_S: f64 = 0.15;
 
-/// The largest time grid [`read_bag`] builds (a guard against a tiny period over a long recording).
+/// The largest time grid [`read_recording`] builds (a guard against a tiny period over a long recording).
 pub const MAX_GRID_STEPS: usize = 10_000_000;
 
-/// The largest declared (uncompressed) chunk size read: ROS writes chunks of about 768 KiB (its default chunk
-/// threshold) plus one message, so anything near this is a corrupt header.
+/// The largest declared (uncompressed) ROS1 chunk size read: ROS writes chunks of about 768 KiB (its default
+/// chunk threshold) plus one message, so anything near this is a corrupt header.
 pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
-/// The ROS1 type name the joint topics must carry.
+/// The type the joint topics must carry (ROS1 spelling; ROS 2's `sensor_msgs/msg/JointState` is normalised).
 pub const JOINT_STATE_TYPE: &str = "sensor_msgs/JointState";
 
-/// What [`read_bag`] reads and how it aligns the arms.
+/// The type of raw camera topics.
+pub const IMAGE_TYPE: &str = "sensor_msgs/Image";
+
+/// The type of compressed camera topics.
+pub const COMPRESSED_IMAGE_TYPE: &str = "sensor_msgs/CompressedImage";
+
+/// What [`read_recording`] reads and how it aligns the arms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BagOptions {
     /// Arms to read (`PSM1`, `PSM2`, `ECM`, …; case-insensitive). Empty: every PSM and ECM with a joint topic.
@@ -95,234 +132,157 @@ impl Default for BagOptions {
     }
 }
 
-/// A decoded `sensor_msgs/JointState` message.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct JointStateMsg {
-    /// Header sequence number.
-    pub seq: u32,
-    /// Header stamp, whole seconds.
-    pub stamp_sec: u32,
-    /// Header stamp, nanoseconds within the second.
-    pub stamp_nsec: u32,
-    /// Header frame.
-    pub frame_id: String,
-    /// Joint names (may be empty).
-    pub name: Vec<String>,
-    /// Joint positions (rad, m).
-    pub position: Vec<f64>,
-    /// Joint velocities (may be empty).
-    pub velocity: Vec<f64>,
-    /// Joint efforts (may be empty).
-    pub effort: Vec<f64>,
+/// One topic of a recording.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicInfo {
+    /// The topic's name.
+    pub topic: String,
+    /// Its message type in the ROS1 spelling (`sensor_msgs/JointState`, also for ROS 2 bags).
+    pub msg_type: String,
+    /// How many messages it has.
+    pub message_count: u64,
 }
 
-impl JointStateMsg {
-    /// The header stamp in nanoseconds since the epoch (0 when unset).
-    pub fn stamp_ns(&self) -> u64 {
-        u64::from(self.stamp_sec) * 1_000_000_000 + u64::from(self.stamp_nsec)
-    }
+/// One camera message, as [`read_image_messages`] hands it over.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ImageMessage {
+    /// The topic.
+    pub topic: String,
+    /// 0-based index of the message in its topic, in message order.
+    pub index: usize,
+    /// The header stamp, or the record time when the stamp is zero or record times were asked for (ns).
+    pub stamp_ns: u64,
+    /// The record time (ns since the epoch).
+    pub record_ns: u64,
+    /// The image.
+    pub payload: ImagePayload,
 }
 
-/// Decodes a ROS1-serialised `sensor_msgs/JointState` (little-endian, `u32` length prefixes). Truncated data,
-/// impossible lengths and trailing bytes are [`KinematicsError::Parse`] errors at `location`.
-pub fn decode_joint_state(data: &[u8], location: &str) -> Result<JointStateMsg> {
-    let mut r = ByteReader {
-        data,
-        pos: 0,
-        location,
-    };
-    let msg = JointStateMsg {
-        seq: r.u32("header.seq")?,
-        stamp_sec: r.u32("header.stamp.sec")?,
-        stamp_nsec: r.u32("header.stamp.nsec")?,
-        frame_id: r.string("header.frame_id")?,
-        name: r.strings("name")?,
-        position: r.f64s("position")?,
-        velocity: r.f64s("velocity")?,
-        effort: r.f64s("effort")?,
-    };
-    if r.pos != data.len() {
-        return Err(KinematicsError::parse(
-            location,
-            format!(
-                "{} bytes left after the JointState fields ({} bytes); is this really a sensor_msgs/JointState?",
-                data.len() - r.pos,
-                r.pos
-            ),
-        ));
-    }
-    Ok(msg)
+/// A recording's container.
+enum Container {
+    Ros1(PathBuf),
+    Ros2(PathBuf, Vec<Storage>),
 }
 
-struct ByteReader<'a> {
-    data: &'a [u8],
-    pos: usize,
-    location: &'a str,
-}
-
-impl<'a> ByteReader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.data.len());
-        match end.and_then(|e| self.data.get(self.pos..e).map(|s| (e, s))) {
-            Some((e, s)) => {
-                self.pos = e;
-                Ok(s)
-            }
-            None => Err(KinematicsError::parse(
-                self.location,
-                format!(
-                    "truncated JointState: {what} needs {n} bytes at byte {} but the message has {} bytes",
-                    self.pos,
-                    self.data.len()
-                ),
-            )),
+impl Container {
+    fn open(path: &Path) -> Result<Self> {
+        if path.is_dir() {
+            return Ok(Self::Ros2(path.to_path_buf(), ros2::folder_storage(path)?));
         }
-    }
-
-    fn u32(&mut self, what: &str) -> Result<u32> {
-        let b = self.take(4, what)?;
-        let mut a = [0u8; 4];
-        a.copy_from_slice(b);
-        Ok(u32::from_le_bytes(a))
-    }
-
-    fn len(&mut self, what: &str) -> Result<usize> {
-        let n = self.u32(what)?;
-        usize::try_from(n).map_err(|_| {
-            KinematicsError::parse(self.location, format!("{what}: length {n} too large"))
+        let ext = ros2::ext_of(path);
+        let storage = match ext.as_deref() {
+            Some("bag") => None,
+            Some("mcap") => Some(Storage::Mcap(path.to_path_buf())),
+            Some("db3") => Some(Storage::Sqlite(path.to_path_buf())),
+            Some("yaml") if path.file_name().is_some_and(|n| n == "metadata.yaml") => {
+                let dir = path
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
+                return Ok(Self::Ros2(dir.to_path_buf(), ros2::folder_storage(dir)?));
+            }
+            _ => {
+                let mut head = [0u8; 16];
+                let n = std::fs::File::open(path)
+                    .and_then(|mut f| f.read(&mut head))
+                    .map_err(|e| KinematicsError::io(path, e))?;
+                let head = head.get(..n).unwrap_or_default();
+                if head.starts_with(b"\x89MCAP") {
+                    Some(Storage::Mcap(path.to_path_buf()))
+                } else if head.starts_with(b"SQLite format 3\0") {
+                    Some(Storage::Sqlite(path.to_path_buf()))
+                } else {
+                    None
+                }
+            }
+        };
+        Ok(match storage {
+            Some(s) => Self::Ros2(path.to_path_buf(), vec![s]),
+            None => Self::Ros1(path.to_path_buf()),
         })
     }
 
-    fn string(&mut self, what: &str) -> Result<String> {
-        let n = self.len(what)?;
-        Ok(String::from_utf8_lossy(self.take(n, what)?).into_owned())
-    }
-
-    fn strings(&mut self, what: &str) -> Result<Vec<String>> {
-        let n = self.len(what)?;
-        // Each string takes at least its 4-byte length: bound the allocation by the bytes left.
-        let mut out =
-            Vec::with_capacity(n.min((self.data.len() - self.pos.min(self.data.len())) / 4));
-        for i in 0..n {
-            out.push(self.string(&format!("{what}[{i}]"))?);
+    fn file(&self) -> String {
+        match self {
+            Self::Ros1(p) | Self::Ros2(p, _) => p.display().to_string(),
         }
-        Ok(out)
     }
 
-    fn f64s(&mut self, what: &str) -> Result<Vec<f64>> {
-        let n = self.len(what)?;
-        let bytes = n.checked_mul(8).ok_or_else(|| {
-            KinematicsError::parse(
-                self.location,
-                format!("truncated JointState: {what} claims {n} values"),
-            )
-        })?;
-        let b = self.take(bytes, &format!("{what} ({n} float64 values)"))?;
-        Ok(b.chunks_exact(8)
-            .map(|c| {
-                let mut a = [0u8; 8];
-                a.copy_from_slice(c);
-                f64::from_le_bytes(a)
-            })
-            .collect())
+    fn topics(&self) -> Result<Vec<RawTopic>> {
+        match self {
+            Self::Ros1(p) => ros1_topics(p),
+            Self::Ros2(_, storage) => {
+                let mut by_topic: BTreeMap<String, RawTopic> = BTreeMap::new();
+                for s in storage {
+                    for t in ros2::storage_topics(s)? {
+                        let e = by_topic.entry(t.topic.clone()).or_insert(RawTopic {
+                            count: 0,
+                            ..t.clone()
+                        });
+                        if e.msg_type != t.msg_type {
+                            return Err(KinematicsError::parse(
+                                s.path().display().to_string(),
+                                format!(
+                                    "topic {} holds {} messages here but {} in an earlier file of the bag",
+                                    t.topic, t.msg_type, e.msg_type
+                                ),
+                            ));
+                        }
+                        e.count += t.count;
+                    }
+                }
+                Ok(by_topic.into_values().collect())
+            }
+        }
+    }
+
+    /// Calls `visit(topic, encoding, data, record_ns)` for every message of the `wanted` topics (topic → type),
+    /// in message order.
+    fn visit(
+        &self,
+        wanted: &BTreeMap<String, String>,
+        visit: &mut MessageVisitor<'_>,
+    ) -> Result<()> {
+        match self {
+            Self::Ros1(p) => ros1_visit(p, wanted, visit),
+            Self::Ros2(_, storage) => {
+                for s in storage {
+                    ros2::storage_visit(s, wanted, visit)?;
+                }
+                Ok(())
+            }
+        }
     }
 }
 
-/// Reads the joint states of `options.arms` (every arm found when empty) and aligns them on one time grid (see the
-/// module docs). The recording's arms are named as in the topics (`PSM1`, `ECM`).
+/// Every topic of the recording (ROS1 bag, ROS 2 folder, `.mcap` or `.db3`) with its type and message count,
+/// sorted by name.
+pub fn bag_topics(path: &Path) -> Result<Vec<TopicInfo>> {
+    let container = Container::open(path)?;
+    Ok(container
+        .topics()?
+        .into_iter()
+        .map(|t| TopicInfo {
+            topic: t.topic,
+            msg_type: t.msg_type,
+            message_count: t.count,
+        })
+        .collect())
+}
+
+/// [`read_recording`] under the name it had when only ROS1 bags were read: reads any container.
 pub fn read_bag(path: &Path, options: &BagOptions) -> Result<Recording> {
-    let file = path.display().to_string();
-    check_bag_header(path, &file)?;
-    let bag = RosBag::new(path).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::InvalidData {
-            KinematicsError::parse(&file, format!("not a readable ROS1 bag: {e}"))
-        } else {
-            KinematicsError::io(path, e)
-        }
-    })?;
-    let index = read_index(&bag, &file)?;
-    let plans = plan_arms(&index.connections, options, &file)?;
+    read_recording(path, options)
+}
 
-    // One series per topic read.
-    let mut series: Vec<Series> = Vec::new();
-    let mut by_topic: HashMap<String, usize> = HashMap::new();
-    for plan in &plans {
-        for (topic, role) in std::iter::once((&plan.joints, Role::Joints))
-            .chain(plan.jaw.iter().map(|j| (j, Role::Jaw)))
-        {
-            if !by_topic.contains_key(topic) {
-                by_topic.insert(topic.clone(), series.len());
-                series.push(Series::new(topic, role, plan.kind));
-            }
-        }
-    }
-    for conn in index.connections.values() {
-        if by_topic.contains_key(&conn.topic) && conn.tp != JOINT_STATE_TYPE {
-            return Err(KinematicsError::parse(
-                &file,
-                format!(
-                    "topic {} holds {} messages, expected {JOINT_STATE_TYPE}",
-                    conn.topic, conn.tp
-                ),
-            ));
-        }
-    }
-    let mut conn_series: HashMap<u32, usize> = index
-        .connections
-        .iter()
-        .filter_map(|(id, c)| Some((*id, *by_topic.get(&c.topic)?)))
-        .collect();
-    let wanted: BTreeSet<u32> = conn_series.keys().copied().collect();
-
-    let mut chunks = bag.chunk_records();
-    let mut reader = ChunkReader {
-        by_topic: &by_topic,
-        conn_series: &mut conn_series,
-        series: &mut series,
-        use_record_time: options.use_record_time,
-        file: &file,
-    };
-    if index.chunks.is_empty() {
-        for record in chunks {
-            reader.visit(record)?;
-        }
-    } else {
-        let mut positions: Vec<u64> = index
-            .chunks
-            .iter()
-            .filter(|(_, conns)| conns.iter().any(|c| wanted.contains(c)))
-            .map(|(pos, _)| *pos)
-            .collect();
-        positions.sort_unstable();
-        positions.dedup();
-        for pos in positions {
-            chunks.seek(pos).map_err(|e| corrupt(&file, &e))?;
-            match chunks.next() {
-                Some(record) => reader.visit(record)?,
-                None => {
-                    return Err(KinematicsError::parse(
-                        &file,
-                        format!("corrupt bag: the index points at a chunk at byte {pos} past the chunk section"),
-                    ))
-                }
-            }
-        }
-    }
-
-    for s in &mut series {
-        if s.times.is_empty() {
-            return Err(KinematicsError::parse(
-                &file,
-                format!("topic {} has no messages", s.topic),
-            ));
-        }
-        s.sort_by_time();
-    }
-    let first_joints = plans
-        .first()
-        .and_then(|p| by_topic.get(&p.joints))
-        .and_then(|&i| series.get(i));
-    let grid = time_grid(&series, first_joints, options.period_s, &file)?;
+/// Reads the joint states of `options.arms` (every arm found when empty) from a ROS1 bag, a ROS 2 bag folder, a
+/// `.mcap` or a `.db3` file and aligns them on one time grid (see the module docs). The recording's arms are named
+/// as in the topics (`PSM1`, `ECM`); a PSM with a jaw topic has 7 values per step (the jaw last).
+pub fn read_recording(path: &Path, options: &BagOptions) -> Result<Recording> {
+    let container = Container::open(path)?;
+    let file = container.file();
+    let series = read_series(&container, options, true)?;
+    let grid = time_grid(&series, options.period_s, &file)?;
     if grid.is_empty() {
         return Err(KinematicsError::parse(
             &file,
@@ -330,88 +290,484 @@ pub fn read_bag(path: &Path, options: &BagOptions) -> Result<Recording> {
         ));
     }
     let time_s: Vec<f64> = grid.iter().map(|&t| ns_to_seconds(t)).collect();
-
     let mut recording = Recording::new();
-    for plan in &plans {
-        let joints = by_topic.get(&plan.joints).and_then(|&i| series.get(i));
-        let jaw = plan
-            .jaw
-            .as_ref()
-            .and_then(|t| by_topic.get(t))
-            .and_then(|&i| series.get(i));
-        let Some(joints) = joints else {
-            continue;
-        };
-        let required = names::required_joints(plan.kind);
-        let joint_cols = if jaw.is_some() {
-            required
-        } else {
-            joints.width
-        };
-        let num = joint_cols + usize::from(jaw.is_some());
+    for arm in &series {
+        let num = arm.width();
         let mut positions = Vec::with_capacity(grid.len() * num);
-        let mut row = Vec::with_capacity(8);
         for &t in &grid {
-            row.clear();
-            joints.sample(t, &mut row, &file)?;
-            row.truncate(joint_cols);
-            if let Some(jaw) = jaw {
-                jaw.sample(t, &mut row, &file)?;
-            }
-            positions.extend_from_slice(&row);
+            arm.sample_at(t, &mut positions)?;
         }
-        let source = format!("{file} ({})", plan.arm);
+        let source = format!("{file} ({})", arm.arm);
         let trajectory =
-            JointTrajectory::new(plan.kind, source, num, positions, Some(time_s.clone()))?;
-        recording.insert(plan.arm.clone(), trajectory)?;
+            JointTrajectory::new(arm.kind, source, num, positions, Some(time_s.clone()))?;
+        recording.insert(arm.arm.clone(), trajectory)?;
     }
     Ok(recording)
 }
 
-/// Routes the messages of the chunks into their series.
-struct ChunkReader<'r> {
-    by_topic: &'r HashMap<String, usize>,
-    conn_series: &'r mut HashMap<u32, usize>,
-    series: &'r mut Vec<Series>,
-    use_record_time: bool,
-    file: &'r str,
+/// Every arm's joint (and jaw) messages of `options.arms` (all arms found when empty), as recorded: values in
+/// dVRK order, in message order, with each message's time (`options.period_s` is not used). In the order of
+/// `options.arms`, or sorted by arm name.
+pub fn read_arm_series(path: &Path, options: &BagOptions) -> Result<Vec<ArmSeries>> {
+    let container = Container::open(path)?;
+    read_series(&container, options, true)
 }
 
-impl ChunkReader<'_> {
-    fn visit(&mut self, record: std::result::Result<ChunkRecord<'_>, rosbag::Error>) -> Result<()> {
-        let file = self.file;
-        let ChunkRecord::Chunk(chunk) = record.map_err(|e| corrupt(file, &e))? else {
+/// One arm's joint messages in message order (not resampled, not sorted): `time_s` is each message's time (its
+/// header stamp, or the record time when that is zero or `use_record_time`), the values those of the joint topic
+/// (PSM: 6, or 7 with the jaw in dVRK 1.4 bags; the jaw topic of 2.x is not read). `arm` (`PSM2`) is needed only
+/// when the recording holds several arms of `kind`; the error then lists them. Returns the arm's name and its
+/// trajectory.
+pub fn read_arm_messages(
+    path: &Path,
+    kind: ArmKind,
+    arm: Option<&str>,
+    use_record_time: bool,
+) -> Result<(String, JointTrajectory)> {
+    let container = Container::open(path)?;
+    let file = container.file();
+    let arms = match arm {
+        Some(a) => {
+            if ArmKind::of_arm_name(a) != Some(kind) {
+                return Err(KinematicsError::invalid(
+                    &file,
+                    format!(
+                        "arm {a:?} is not a{} {kind}",
+                        if kind == ArmKind::Ecm { "n" } else { "" }
+                    ),
+                ));
+            }
+            vec![a.to_string()]
+        }
+        None => {
+            let topics = container.topics()?;
+            let names: BTreeSet<String> = topics.iter().map(|t| t.topic.clone()).collect();
+            let plans = plan_arms(&names, &BagOptions::default(), &file)?;
+            let of_kind: Vec<&str> = plans
+                .iter()
+                .filter(|p| p.kind == kind)
+                .map(|p| p.arm.as_str())
+                .collect();
+            match of_kind.as_slice() {
+                [one] => vec![one.to_string()],
+                [] => {
+                    return Err(KinematicsError::invalid(
+                        &file,
+                        format!(
+                            "no {kind} joint topic; arms found: {}",
+                            plans
+                                .iter()
+                                .map(|p| p.arm.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ))
+                }
+                several => {
+                    return Err(KinematicsError::invalid(
+                        &file,
+                        format!(
+                        "the recording holds several {kind}s ({}): choose one (e.g. --bag-arm {})",
+                        several.join(", "),
+                        several.first().copied().unwrap_or_default()
+                    ),
+                    ))
+                }
+            }
+        }
+    };
+    let options = BagOptions {
+        arms,
+        period_s: None,
+        use_record_time,
+    };
+    let series = read_series(&container, &options, false)?;
+    let Some(arm) = series.into_iter().next() else {
+        return Err(KinematicsError::invalid(&file, "no arm read"));
+    };
+    let joints = &arm.joints;
+    let time_s: Vec<f64> = joints
+        .times_ns()
+        .iter()
+        .map(|&t| ns_to_seconds(t))
+        .collect();
+    let source = format!("{file} ({}, {})", arm.arm, joints.topic());
+    let trajectory = JointTrajectory::new(
+        arm.kind,
+        source,
+        joints.width(),
+        joints.all_values().to_vec(),
+        Some(time_s),
+    )?;
+    Ok((arm.arm, trajectory))
+}
+
+/// Streams the messages of one camera topic (`sensor_msgs/Image` or `sensor_msgs/CompressedImage`) in message
+/// order to `visit`, and returns the topic read. `topic: None` takes the recording's only camera topic (an error
+/// lists them when there are several, or says there is none). `stamp_ns` is the header stamp, or the record time
+/// when the stamp is zero or `use_record_time`. Pixels are not decoded; a raw image whose `step × height` exceeds
+/// its data (or whose step is shorter than a row of its encoding) is an error naming the file, topic and 1-based
+/// message index. An error returned by `visit` stops the reading and is returned.
+pub fn read_image_messages(
+    path: &Path,
+    topic: Option<&str>,
+    use_record_time: bool,
+    visit: &mut dyn FnMut(ImageMessage) -> Result<()>,
+) -> Result<String> {
+    let container = Container::open(path)?;
+    let file = container.file();
+    let topics = container.topics()?;
+    let is_image = |t: &RawTopic| t.msg_type == IMAGE_TYPE || t.msg_type == COMPRESSED_IMAGE_TYPE;
+    let images: Vec<&RawTopic> = topics.iter().filter(|t| is_image(t)).collect();
+    let list = |v: &[&RawTopic]| {
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.iter()
+                .map(|t| format!("{} ({})", t.topic, t.msg_type))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    let chosen: &RawTopic = match topic {
+        Some(name) => {
+            let Some(t) = topics.iter().find(|t| t.topic == name) else {
+                return Err(KinematicsError::invalid(
+                    &file,
+                    format!("no topic {name}; camera topics: {}", list(&images)),
+                ));
+            };
+            if !is_image(t) {
+                return Err(KinematicsError::parse(
+                    &file,
+                    format!(
+                        "topic {name} holds {} messages, expected {IMAGE_TYPE} or {COMPRESSED_IMAGE_TYPE}",
+                        t.msg_type
+                    ),
+                ));
+            }
+            t
+        }
+        None => match images.as_slice() {
+            [one] => one,
+            _ => {
+                return Err(KinematicsError::invalid(
+                    &file,
+                    format!(
+                        "{} camera topics ({IMAGE_TYPE} or {COMPRESSED_IMAGE_TYPE}): name one; found: {}",
+                        if images.is_empty() { "no" } else { "several" },
+                        list(&images)
+                    ),
+                ))
+            }
+        },
+    };
+    let name = chosen.topic.clone();
+    let compressed = chosen.msg_type == COMPRESSED_IMAGE_TYPE;
+    let wanted: BTreeMap<String, String> = [(name.clone(), chosen.msg_type.clone())].into();
+    let mut index = 0usize;
+    container.visit(&wanted, &mut |t, encoding, data, record_ns| {
+        let location = format!("{file}: topic {t}, message {}", index + 1);
+        let decoded = if compressed {
+            rosmsg::decode_compressed_image(encoding, data, &location)?
+        } else {
+            rosmsg::decode_image(encoding, data, &location)?
+        };
+        let stamp_ns = if use_record_time || decoded.stamp_ns == 0 {
+            record_ns
+        } else {
+            decoded.stamp_ns
+        };
+        let message = ImageMessage {
+            topic: t.to_string(),
+            index,
+            stamp_ns,
+            record_ns,
+            payload: decoded.payload,
+        };
+        index += 1;
+        visit(message)
+    })?;
+    Ok(name)
+}
+
+/// The arms' series: plans the topics, checks their types, reads and decodes their messages.
+fn read_series(
+    container: &Container,
+    options: &BagOptions,
+    with_jaw: bool,
+) -> Result<Vec<ArmSeries>> {
+    let file = container.file();
+    let topics = container.topics()?;
+    let names: BTreeSet<String> = topics.iter().map(|t| t.topic.clone()).collect();
+    let plans = plan_arms(&names, options, &file)?;
+    let mut wanted: BTreeMap<String, String> = BTreeMap::new();
+    // topic → (arm index, role)
+    let mut route: HashMap<String, (usize, Role)> = HashMap::new();
+    let mut arms: Vec<ArmSeries> = Vec::new();
+    for plan in &plans {
+        let jaw = plan.jaw.as_ref().filter(|_| with_jaw);
+        route.insert(plan.joints.clone(), (arms.len(), Role::Joints));
+        wanted.insert(plan.joints.clone(), JOINT_STATE_TYPE.to_string());
+        if let Some(j) = jaw {
+            route.insert(j.clone(), (arms.len(), Role::Jaw));
+            wanted.insert(j.clone(), JOINT_STATE_TYPE.to_string());
+        }
+        arms.push(ArmSeries {
+            arm: plan.arm.clone(),
+            kind: plan.kind,
+            joints: TopicSeries::new(&file, &plan.joints, Role::Joints, plan.kind),
+            jaw: jaw.map(|j| TopicSeries::new(&file, j, Role::Jaw, plan.kind)),
+        });
+    }
+    for t in &topics {
+        if wanted.contains_key(&t.topic) && t.msg_type != JOINT_STATE_TYPE {
+            return Err(KinematicsError::parse(
+                &file,
+                format!(
+                    "topic {} holds {} messages, expected {JOINT_STATE_TYPE}",
+                    t.topic, t.msg_type
+                ),
+            ));
+        }
+    }
+    let use_record_time = options.use_record_time;
+    container.visit(&wanted, &mut |topic, encoding, data, record_ns| {
+        let Some(&(i, role)) = route.get(topic) else {
+            return Ok(());
+        };
+        let Some(arm) = arms.get_mut(i) else {
+            return Ok(());
+        };
+        let series = match role {
+            Role::Joints => &mut arm.joints,
+            Role::Jaw => match arm.jaw.as_mut() {
+                Some(j) => j,
+                None => return Ok(()),
+            },
+        };
+        let location = format!("{file}: topic {topic}, message {}", series.len() + 1);
+        let msg = rosmsg::decode_joint_state_as(encoding, data, &location)?;
+        let stamp = msg.stamp_ns();
+        let time = if use_record_time || stamp == 0 {
+            record_ns
+        } else {
+            stamp
+        };
+        series.push(&msg, time, &location)
+    })?;
+    for arm in &mut arms {
+        for s in std::iter::once(&mut arm.joints).chain(arm.jaw.as_mut()) {
+            if s.is_empty() {
+                return Err(KinematicsError::parse(
+                    &file,
+                    format!("topic {} has no messages", s.topic()),
+                ));
+            }
+            s.finish();
+        }
+    }
+    Ok(arms)
+}
+
+/// The common time grid (ns) of all arms' topics (see the module docs).
+fn time_grid(arms: &[ArmSeries], period_s: Option<f64>, file: &str) -> Result<Vec<u64>> {
+    let topics: Vec<&TopicSeries> = arms.iter().flat_map(ArmSeries::topics).collect();
+    let first = |s: &TopicSeries| s.first_ns();
+    let last = |s: &TopicSeries| s.last_ns();
+    let t0 = topics.iter().map(|s| first(s)).max().unwrap_or(0);
+    let t1 = topics.iter().map(|s| last(s)).min().unwrap_or(0);
+    if t0 > t1 {
+        let ranges: Vec<String> = topics
+            .iter()
+            .map(|s| {
+                format!(
+                    "{} {:.3} … {:.3} s",
+                    s.topic(),
+                    ns_to_seconds(first(s)),
+                    ns_to_seconds(last(s))
+                )
+            })
+            .collect();
+        return Err(KinematicsError::parse(
+            file,
+            format!("the topics have no time in common: {}", ranges.join("; ")),
+        ));
+    }
+    match period_s {
+        Some(p) => {
+            if !(p.is_finite() && p > 0.0) {
+                return Err(KinematicsError::invalid(
+                    "period_s",
+                    format!("{p} s is not a positive period"),
+                ));
+            }
+            let step = (p * 1e9).round();
+            if step < 1.0 {
+                return Err(KinematicsError::invalid(
+                    "period_s",
+                    format!("{p} s is shorter than 1 ns"),
+                ));
+            }
+            let span = t1 - t0;
+            let steps = if step > span as f64 {
+                1
+            } else {
+                span / (step as u64) + 1
+            };
+            if steps > MAX_GRID_STEPS as u64 {
+                return Err(KinematicsError::invalid(
+                    "period_s",
+                    format!(
+                        "{p} s over {:.1} s of recording gives {steps} time steps, more than {MAX_GRID_STEPS}",
+                        span as f64 * 1e-9
+                    ),
+                ));
+            }
+            let step = step as u64;
+            Ok((0..steps).map(|k| t0 + k * step).collect())
+        }
+        None => {
+            let mut grid: Vec<u64> = arms
+                .first()
+                .map(|a| {
+                    let mut t: Vec<u64> = a
+                        .joints
+                        .times_ns()
+                        .iter()
+                        .copied()
+                        .filter(|&t| t0 <= t && t <= t1)
+                        .collect();
+                    t.sort_unstable();
+                    t
+                })
+                .unwrap_or_default();
+            grid.dedup();
+            Ok(grid)
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// ROS1 bags
+
+fn open_ros1(path: &Path, file: &str) -> Result<RosBag> {
+    check_bag_header(path, file)?;
+    RosBag::new(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::InvalidData {
+            KinematicsError::parse(file, format!("not a readable ROS1 bag: {e}"))
+        } else {
+            KinematicsError::io(path, e)
+        }
+    })
+}
+
+fn ros1_topics(path: &Path) -> Result<Vec<RawTopic>> {
+    let file = path.display().to_string();
+    let bag = open_ros1(path, &file)?;
+    let index = read_index(&bag, &file)?;
+    let mut counts: HashMap<u32, u64> = HashMap::new();
+    if index.chunks.is_empty() {
+        for record in bag.chunk_records() {
+            let ChunkRecord::Chunk(chunk) = record.map_err(|e| corrupt(&file, &e))? else {
+                continue;
+            };
+            for m in chunk.messages() {
+                if let MessageRecord::MessageData(d) = m.map_err(|e| corrupt(&file, &e))? {
+                    *counts.entry(d.conn_id).or_default() += 1;
+                }
+            }
+        }
+    } else {
+        for (_, entries) in &index.chunks {
+            for &(conn, n) in entries {
+                *counts.entry(conn).or_default() += u64::from(n);
+            }
+        }
+    }
+    let mut by_topic: BTreeMap<String, RawTopic> = BTreeMap::new();
+    for (id, c) in &index.connections {
+        let e = by_topic.entry(c.topic.clone()).or_insert_with(|| RawTopic {
+            topic: c.topic.clone(),
+            msg_type: c.tp.clone(),
+            count: 0,
+        });
+        e.count += counts.get(id).copied().unwrap_or(0);
+    }
+    Ok(by_topic.into_values().collect())
+}
+
+fn ros1_visit(
+    path: &Path,
+    wanted: &BTreeMap<String, String>,
+    visit: &mut MessageVisitor<'_>,
+) -> Result<()> {
+    let file = path.display().to_string();
+    let bag = open_ros1(path, &file)?;
+    let index = read_index(&bag, &file)?;
+    let mut conn_topic: HashMap<u32, String> = HashMap::new();
+    for (id, c) in &index.connections {
+        if let Some(expected) = wanted.get(&c.topic) {
+            ros2::check_type(path, &c.topic, &c.tp, expected)?;
+            conn_topic.insert(*id, c.topic.clone());
+        }
+    }
+    let mut chunk_visit = |record: std::result::Result<ChunkRecord<'_>, rosbag::Error>,
+                           conn_topic: &mut HashMap<u32, String>|
+     -> Result<()> {
+        let ChunkRecord::Chunk(chunk) = record.map_err(|e| corrupt(&file, &e))? else {
             return Ok(());
         };
         for m in chunk.messages() {
-            match m.map_err(|e| corrupt(file, &e))? {
+            match m.map_err(|e| corrupt(&file, &e))? {
                 MessageRecord::Connection(c) => {
-                    if let Some(&s) = self.by_topic.get(c.topic) {
-                        if c.tp != JOINT_STATE_TYPE {
-                            return Err(KinematicsError::parse(
-                                file,
-                                format!(
-                                    "topic {} holds {} messages, expected {JOINT_STATE_TYPE}",
-                                    c.topic, c.tp
-                                ),
-                            ));
-                        }
-                        self.conn_series.entry(c.id).or_insert(s);
+                    if let Some(expected) = wanted.get(c.topic) {
+                        ros2::check_type(path, c.topic, c.tp, expected)?;
+                        conn_topic
+                            .entry(c.id)
+                            .or_insert_with(|| c.topic.to_string());
                     }
                 }
                 MessageRecord::MessageData(d) => {
-                    if let Some(s) = self
-                        .conn_series
-                        .get(&d.conn_id)
-                        .and_then(|&s| self.series.get_mut(s))
-                    {
-                        s.push(d.data, d.time, self.use_record_time, file)?;
+                    if let Some(topic) = conn_topic.get(&d.conn_id) {
+                        visit(topic, Encoding::Ros1, d.data, d.time)?;
                     }
                 }
             }
         }
         Ok(())
+    };
+    let mut chunks = bag.chunk_records();
+    if index.chunks.is_empty() {
+        for record in chunks {
+            chunk_visit(record, &mut conn_topic)?;
+        }
+        return Ok(());
     }
+    let wanted_ids: BTreeSet<u32> = conn_topic.keys().copied().collect();
+    let mut positions: Vec<u64> = index
+        .chunks
+        .iter()
+        .filter(|(_, conns)| conns.iter().any(|(c, _)| wanted_ids.contains(c)))
+        .map(|(pos, _)| *pos)
+        .collect();
+    positions.sort_unstable();
+    positions.dedup();
+    for pos in positions {
+        chunks.seek(pos).map_err(|e| corrupt(&file, &e))?;
+        match chunks.next() {
+            Some(record) => chunk_visit(record, &mut conn_topic)?,
+            None => {
+                return Err(KinematicsError::parse(
+                    &file,
+                    format!(
+                    "corrupt bag: the index points at a chunk at byte {pos} past the chunk section"
+                ),
+                ))
+            }
+        }
+    }
+    Ok(())
 }
 
 fn corrupt(file: &str, e: &rosbag::Error) -> KinematicsError {
@@ -578,8 +934,8 @@ struct Conn {
 #[derive(Debug)]
 struct BagIndex {
     connections: BTreeMap<u32, Conn>,
-    /// (chunk position, connection ids).
-    chunks: Vec<(u64, Vec<u32>)>,
+    /// (chunk position, (connection id, message count) per connection in the chunk).
+    chunks: Vec<(u64, Vec<(u32, u32)>)>,
 }
 
 fn read_index(bag: &RosBag, file: &str) -> Result<BagIndex> {
@@ -598,7 +954,10 @@ fn read_index(bag: &RosBag, file: &str) -> Result<BagIndex> {
                 );
             }
             Ok(IndexRecord::ChunkInfo(info)) => {
-                chunks.push((info.chunk_pos, info.entries().map(|e| e.conn_id).collect()));
+                chunks.push((
+                    info.chunk_pos,
+                    info.entries().map(|e| (e.conn_id, e.count)).collect(),
+                ));
             }
             Ok(IndexRecord::IndexData(_)) => {}
             Err(_) => {
@@ -645,12 +1004,6 @@ enum Generation {
     V1_4,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Role {
-    Joints,
-    Jaw,
-}
-
 /// The arm, generation and role of a dVRK joint-state topic.
 fn classify(topic: &str) -> Option<(&str, Generation, Role)> {
     let parts: Vec<&str> = topic.split('/').filter(|p| !p.is_empty()).collect();
@@ -681,11 +1034,11 @@ struct ArmPlan {
 }
 
 fn plan_arms(
-    connections: &BTreeMap<u32, Conn>,
+    topic_names: &BTreeSet<String>,
     options: &BagOptions,
     file: &str,
 ) -> Result<Vec<ArmPlan>> {
-    let topics: BTreeSet<&str> = connections.values().map(|c| c.topic.as_str()).collect();
+    let topics: BTreeSet<&str> = topic_names.iter().map(String::as_str).collect();
     // arm → (generation, role, topic)
     let mut found: BTreeMap<&str, Vec<(Generation, Role, &str)>> = BTreeMap::new();
     for &t in &topics {
@@ -773,294 +1126,4 @@ fn plan_arms(
         });
     }
     Ok(plans)
-}
-
-/// One topic's values in dVRK order, per message.
-#[derive(Debug)]
-struct Series {
-    topic: String,
-    role: Role,
-    kind: ArmKind,
-    /// Values per message (set by the first message).
-    width: usize,
-    times: Vec<u64>,
-    values: Vec<f64>,
-    messages: usize,
-}
-
-impl Series {
-    fn new(topic: &str, role: Role, kind: ArmKind) -> Self {
-        Self {
-            topic: topic.to_string(),
-            role,
-            kind,
-            width: 0,
-            times: Vec::new(),
-            values: Vec::new(),
-            messages: 0,
-        }
-    }
-
-    fn push(
-        &mut self,
-        data: &[u8],
-        record_ns: u64,
-        use_record_time: bool,
-        file: &str,
-    ) -> Result<()> {
-        self.messages += 1;
-        let location = format!("{file}: topic {}, message {}", self.topic, self.messages);
-        let msg = decode_joint_state(data, &location)?;
-        let picks = match self.role {
-            Role::Joints => joint_positions(&msg, self.kind, &location)?,
-            Role::Jaw => jaw_position(&msg, &location)?,
-        };
-        if self.times.is_empty() {
-            self.width = picks.len();
-        } else if picks.len() != self.width {
-            return Err(KinematicsError::JointCount {
-                location,
-                arm: self.kind.to_string(),
-                expected: format!("{} (as in the topic's first message)", self.width),
-                got: picks.len(),
-            });
-        }
-        let names = self.kind.joint_names();
-        for (k, &p) in picks.iter().enumerate() {
-            let value = msg.position.get(p).copied().unwrap_or(f64::NAN);
-            if !value.is_finite() {
-                let joint = if self.role == Role::Jaw {
-                    names.len().saturating_sub(1)
-                } else {
-                    k
-                };
-                return Err(KinematicsError::NotFinite {
-                    location: format!("{location}, position[{p}]"),
-                    index: joint + 1,
-                    name: names.get(joint).copied().unwrap_or("?").to_string(),
-                    value,
-                });
-            }
-            self.values.push(value);
-        }
-        let stamp = msg.stamp_ns();
-        self.times.push(if use_record_time || stamp == 0 {
-            record_ns
-        } else {
-            stamp
-        });
-        Ok(())
-    }
-
-    /// Orders the messages by time (stable: messages with the same time keep their order).
-    fn sort_by_time(&mut self) {
-        if self.times.windows(2).all(|w| w[0] <= w[1]) {
-            return;
-        }
-        let mut order: Vec<usize> = (0..self.times.len()).collect();
-        order.sort_by_key(|&i| self.times.get(i).copied().unwrap_or(0));
-        let w = self.width;
-        let times = order
-            .iter()
-            .filter_map(|&i| self.times.get(i).copied())
-            .collect();
-        let values = order
-            .iter()
-            .filter_map(|&i| self.values.get(i * w..(i + 1) * w))
-            .flatten()
-            .copied()
-            .collect();
-        self.times = times;
-        self.values = values;
-    }
-
-    /// Appends the values at `t` (inside the topic's time range), interpolated linearly between the messages
-    /// around it.
-    fn sample(&self, t: u64, out: &mut Vec<f64>, file: &str) -> Result<()> {
-        let w = self.width;
-        let after = self.times.partition_point(|&s| s <= t);
-        let outside = || {
-            KinematicsError::parse(
-                file,
-                format!(
-                    "internal: time {t} ns outside the range of topic {}",
-                    self.topic
-                ),
-            )
-        };
-        let a = after.checked_sub(1).ok_or_else(outside)?;
-        let ta = *self.times.get(a).ok_or_else(outside)?;
-        let va = self.values.get(a * w..(a + 1) * w).ok_or_else(outside)?;
-        if ta == t {
-            out.extend_from_slice(va);
-            return Ok(());
-        }
-        let tb = *self.times.get(after).ok_or_else(outside)?;
-        let vb = self
-            .values
-            .get(after * w..(after + 1) * w)
-            .ok_or_else(outside)?;
-        let f = (t - ta) as f64 / (tb - ta) as f64;
-        out.extend(va.iter().zip(vb).map(|(a, b)| a + f * (b - a)));
-        Ok(())
-    }
-}
-
-/// Which message positions give the arm's joints in dVRK order (PSM: 6, or 7 with the jaw; ECM: 4).
-fn joint_positions(msg: &JointStateMsg, kind: ArmKind, location: &str) -> Result<Vec<usize>> {
-    let n = msg.position.len();
-    if !msg.name.is_empty() && msg.name.len() != n {
-        return Err(KinematicsError::parse(
-            location,
-            format!("{} joint names but {n} positions", msg.name.len()),
-        ));
-    }
-    let short = names::short_names(kind);
-    let mut slots: Vec<Option<usize>> = vec![None; short.len()];
-    for (p, name) in msg.name.iter().enumerate() {
-        if let Some(j) = names::joint_index(kind, name) {
-            match slots.get_mut(j) {
-                Some(slot @ None) => *slot = Some(p),
-                _ => {
-                    return Err(KinematicsError::parse(
-                        location,
-                        format!("joint name {name:?} appears twice in {:?}", msg.name),
-                    ))
-                }
-            }
-        }
-    }
-    if slots.iter().all(Option::is_none) {
-        // No names, or none the reader knows: by position.
-        if !kind.accepted_counts().contains(&n) {
-            return Err(KinematicsError::JointCount {
-                location: location.to_string(),
-                arm: kind.to_string(),
-                expected: kind.accepted_in_words().into(),
-                got: n,
-            });
-        }
-        return Ok((0..n).collect());
-    }
-    let required = names::required_joints(kind);
-    let missing: Vec<&str> = (0..required)
-        .filter(|&j| slots.get(j).is_some_and(Option::is_none))
-        .filter_map(|j| kind.joint_names().get(j).copied())
-        .collect();
-    if !missing.is_empty() {
-        return Err(KinematicsError::parse(
-            location,
-            format!(
-                "no joint named {} among the names {:?}",
-                missing.join(", "),
-                msg.name
-            ),
-        ));
-    }
-    Ok(slots.into_iter().map_while(|s| s).collect())
-}
-
-/// Which message position holds the jaw: the only one, or the one named `jaw`.
-fn jaw_position(msg: &JointStateMsg, location: &str) -> Result<Vec<usize>> {
-    let n = msg.position.len();
-    if !msg.name.is_empty() && msg.name.len() != n {
-        return Err(KinematicsError::parse(
-            location,
-            format!("{} joint names but {n} positions", msg.name.len()),
-        ));
-    }
-    if n == 1 {
-        return Ok(vec![0]);
-    }
-    let jaw = names::short_names(ArmKind::Psm).len() - 1;
-    match msg
-        .name
-        .iter()
-        .position(|name| names::joint_index(ArmKind::Psm, name) == Some(jaw))
-    {
-        Some(p) => Ok(vec![p]),
-        None => Err(KinematicsError::JointCount {
-            location: location.to_string(),
-            arm: "PSM jaw".into(),
-            expected: "1 (or a value named jaw)".into(),
-            got: n,
-        }),
-    }
-}
-
-/// The common time grid (ns) of all series.
-fn time_grid(
-    series: &[Series],
-    first_joints: Option<&Series>,
-    period_s: Option<f64>,
-    file: &str,
-) -> Result<Vec<u64>> {
-    let first = |s: &Series| s.times.first().copied().unwrap_or(0);
-    let last = |s: &Series| s.times.last().copied().unwrap_or(0);
-    let t0 = series.iter().map(first).max().unwrap_or(0);
-    let t1 = series.iter().map(last).min().unwrap_or(0);
-    if t0 > t1 {
-        let ranges: Vec<String> = series
-            .iter()
-            .map(|s| {
-                format!(
-                    "{} {:.3} … {:.3} s",
-                    s.topic,
-                    ns_to_seconds(first(s)),
-                    ns_to_seconds(last(s))
-                )
-            })
-            .collect();
-        return Err(KinematicsError::parse(
-            file,
-            format!("the topics have no time in common: {}", ranges.join("; ")),
-        ));
-    }
-    match period_s {
-        Some(p) => {
-            if !(p.is_finite() && p > 0.0) {
-                return Err(KinematicsError::invalid(
-                    "period_s",
-                    format!("{p} s is not a positive period"),
-                ));
-            }
-            let step = (p * 1e9).round();
-            if step < 1.0 {
-                return Err(KinematicsError::invalid(
-                    "period_s",
-                    format!("{p} s is shorter than 1 ns"),
-                ));
-            }
-            let span = t1 - t0;
-            let steps = if step > span as f64 {
-                1
-            } else {
-                span / (step as u64) + 1
-            };
-            if steps > MAX_GRID_STEPS as u64 {
-                return Err(KinematicsError::invalid(
-                    "period_s",
-                    format!(
-                        "{p} s over {:.1} s of recording gives {steps} time steps, more than {MAX_GRID_STEPS}",
-                        span as f64 * 1e-9
-                    ),
-                ));
-            }
-            let step = step as u64;
-            Ok((0..steps).map(|k| t0 + k * step).collect())
-        }
-        None => {
-            let mut grid: Vec<u64> = first_joints
-                .map(|s| {
-                    s.times
-                        .iter()
-                        .copied()
-                        .filter(|&t| t0 <= t && t <= t1)
-                        .collect()
-                })
-                .unwrap_or_default();
-            grid.dedup();
-            Ok(grid)
-        }
-    }
 }

@@ -13,6 +13,9 @@
 //!
 //! A PSM file holds its 6 joints, optionally with the jaw as a 7th value; an ECM file 4 joints.
 //!
+//! A `.csv` file without a header row (numbers only, as MATLAB `csvwrite` or `numpy.savetxt` write) is a matrix,
+//! not an export: [`crate::readers::read_trajectory`] sends it to [`crate::readers::matrix`].
+//!
 //! # Time
 //! `field.header.stamp` (integer ns, the message's stamp; a zero stamp falls back on `%time` when present), `%time`
 //! (integer ns, when `rostopic` received the message), or `time` / `time_s` / `timestamp` (seconds, decimal), in
@@ -59,7 +62,7 @@ pub fn parse_csv(text: &str, source: &str, kind: ArmKind) -> Result<JointTraject
         return Err(KinematicsError::parse(
             format!("{source}:{}:1", header.line),
             "the first row holds numbers, not column names: a CSV export needs a header row (for a bare matrix of \
-             joint values use the matrix reader)",
+             joint values use the matrix reader; readers::read_trajectory detects it)",
         ));
     }
     let columns = discover_columns(header, source, kind)?;

@@ -2,7 +2,12 @@
 //! are joints and columns time steps. N×7 / N×4 files are accepted too; the layout is detected from the shape and
 //! an ambiguous shape (e.g. 7×7, or 6×7 for a PSM) needs an explicit [`Layout`].
 //!
-//! Values are separated by whitespace and/or commas; blank lines and lines starting with `#` or `%` are skipped.
+//! Values are separated by commas, semicolons, tabs or spaces — what the paper's files, MATLAB `writematrix` /
+//! `csvwrite`, `dlmwrite` and `numpy.savetxt(…, delimiter=…)` write. The first value line decides: a `;` in it
+//! makes `;` the separator of the file (with optional spaces around it; a `,` in a value is then an error, not a
+//! decimal comma), else values are separated by commas and/or runs of whitespace. Blank lines and lines starting with `#` or `%` (numpy's and MATLAB's comment
+//! characters) are skipped; a UTF-8 byte-order mark is accepted. A headerless `.csv` / `.tsv` file is such a matrix
+//! ([`is_headerless_matrix`]); one with a header row is a CSV export ([`crate::readers::csv`]).
 
 use std::path::Path;
 
@@ -51,22 +56,24 @@ pub fn parse_matrix(
     kind: ArmKind,
     layout: Option<Layout>,
 ) -> Result<JointTrajectory> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let delimiter = value_lines(text)
+        .next()
+        .map_or(Delimiter::CommaOrWhitespace, |(_, l)| Delimiter::of(l));
     let mut rows: Vec<Vec<Cell>> = Vec::new();
     let mut first_row_line = 0;
-    for (i, raw) in text.lines().enumerate() {
-        let line_no = i + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') || line.starts_with('%') {
-            continue;
-        }
+    for (line_no, line) in value_lines(text) {
         let mut cells = Vec::new();
-        for (c, token) in line.split(',').flat_map(split_comma_field).enumerate() {
+        for (c, token) in delimiter.split(line).into_iter().enumerate() {
             let column = c + 1;
             let location = format!("{source}:{line_no}:{column}");
             let Some(token) = token else {
                 return Err(KinematicsError::parse(
                     location,
-                    "empty value between commas; expected a number",
+                    format!(
+                        "empty value between {}; expected a number",
+                        delimiter.name()
+                    ),
                 ));
             };
             let value: f64 = token.parse().map_err(|_| {
@@ -170,6 +177,73 @@ pub fn parse_matrix(
         origins.push(cell.origin);
     }
     Ok(JointTrajectory::new(kind, source, num_joints, positions, None)?.with_origins(origins))
+}
+
+/// The value lines of a matrix text with their 1-based line numbers: trimmed, without blank and comment lines.
+fn value_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(i, raw)| (i + 1, raw.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#') && !l.starts_with('%'))
+}
+
+/// How the values of a line are separated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Delimiter {
+    /// `;`, with optional whitespace around it (a `,` then is no separator: it would be a decimal comma).
+    Semicolon,
+    /// `,` and/or runs of whitespace.
+    CommaOrWhitespace,
+}
+
+impl Delimiter {
+    /// The delimiter of a value line: `;` if it holds one, else commas and whitespace.
+    fn of(line: &str) -> Self {
+        if line.contains(';') {
+            Self::Semicolon
+        } else {
+            Self::CommaOrWhitespace
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::Semicolon => "semicolons",
+            Self::CommaOrWhitespace => "commas",
+        }
+    }
+
+    /// The tokens of a line; `None` marks an empty field between two separators.
+    fn split(self, line: &str) -> Vec<Option<&str>> {
+        let sep = match self {
+            Self::Semicolon => ';',
+            Self::CommaOrWhitespace => ',',
+        };
+        line.split(sep).flat_map(split_comma_field).collect()
+    }
+}
+
+/// Whether `text` is a headerless numeric matrix: its first value line (blank and `#` / `%` comment lines
+/// skipped) splits, by its own delimiter, into numbers only. A first line starting with `%time` is `rostopic echo
+/// -p`'s header row, not a comment: such a text is a CSV export.
+pub fn is_headerless_matrix(text: &str) -> bool {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    if text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .is_some_and(|l| l.starts_with("%time"))
+    {
+        return false;
+    }
+    let Some((_, line)) = value_lines(text).next() else {
+        return false;
+    };
+    let tokens = Delimiter::of(line).split(line);
+    !tokens.is_empty()
+        && tokens
+            .iter()
+            .all(|t| t.is_some_and(|t| t.parse::<f64>().is_ok()))
 }
 
 /// The whitespace-separated tokens of one comma-separated field; `None` marks an empty field.

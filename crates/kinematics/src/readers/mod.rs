@@ -1,18 +1,24 @@
-//! Readers of recorded joint values: the paper's text matrices, dVRK CSV exports and ROS1 bags.
+//! Readers of recorded joint values: the paper's text matrices, dVRK CSV exports and ROS1 / ROS 2 bags (joint
+//! states and camera images).
 
 pub mod bag;
 pub mod csv;
 pub mod matrix;
 mod names;
+pub mod ros2;
+pub mod rosmsg;
+pub mod series;
 
 use std::path::Path;
 
 use crate::error::{KinematicsError, Result};
 use crate::source::{ArmKind, JointTrajectory};
 
-/// Reads one arm's trajectory, choosing the reader by extension: `.csv` (any case) → [`csv::read_csv`], anything
-/// else → [`matrix::read_matrix`] with `layout`. Bags hold several arms: read them with [`bag::read_bag`] (a `.bag`
-/// path here is an error that says so).
+/// Reads one arm's trajectory, choosing the reader by extension and content: a `.csv` or `.tsv` file (any case)
+/// whose first value line is all numbers is a headerless matrix (MATLAB `writematrix` / `csvwrite`,
+/// `numpy.savetxt`) → [`matrix::parse_matrix`] with `layout`; one with a header row → [`csv::parse_csv`]; anything
+/// else → [`matrix::read_matrix`] with `layout`. Bags hold several arms: read them with [`bag::read_recording`] or
+/// [`bag::read_arm_messages`] (a bag here, see [`is_recording`], is an error that says so).
 pub fn read_trajectory(
     path: &Path,
     kind: ArmKind,
@@ -23,11 +29,40 @@ pub fn read_trajectory(
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
-        Some("csv") => csv::read_csv(path, kind),
-        Some("bag") => Err(KinematicsError::invalid(
+        Some("csv" | "tsv") => {
+            let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::io(path, e))?;
+            let source = path.display().to_string();
+            if matrix::is_headerless_matrix(&text) {
+                matrix::parse_matrix(&text, &source, kind, layout)
+            } else {
+                csv::parse_csv(&text, &source, kind)
+            }
+        }
+        _ if is_recording(path) => Err(KinematicsError::invalid(
             path.display().to_string(),
-            "a ROS bag holds several arms: read it with readers::bag::read_bag (a recording), not as one trajectory",
+            "a bag holds every arm of a recording: read one arm's messages with bag::read_arm_messages \
+             (`kinseg fk --file BAG --bag-arm PSM2`) or every arm on one time grid with bag::read_recording \
+             (`kinseg render --bag BAG`)",
         )),
         _ => matrix::read_matrix(path, kind, layout),
     }
+}
+
+/// Whether `path` names a recording container rather than one arm's file: a ROS1 `.bag`, a ROS 2 `.mcap` or
+/// `.db3`, a ROS 2 bag folder (holding `metadata.yaml`) or its `metadata.yaml` (by name only; the readers check
+/// the content).
+pub fn is_recording(path: &Path) -> bool {
+    if path.is_dir() {
+        return path.join("metadata.yaml").is_file();
+    }
+    if path.file_name().is_some_and(|n| n == "metadata.yaml") {
+        return true;
+    }
+    matches!(
+        path.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
+        Some("bag" | "mcap" | "db3")
+    )
 }

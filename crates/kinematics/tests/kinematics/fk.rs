@@ -15,13 +15,13 @@ fn psm_golden_values_from_spec() {
     let psm = Psm::large_needle_driver();
     let tip = psm.tip(&[0.0; 6]).unwrap();
     assert_pose(&tip, [0.0, 0.0, 0.0065], None, 1e-5);
-    // SPEC's q = 0 rotation is the ideal (π/2) one; with the dVRK's literal 1.5708 entries (1,2) and (2,0) are
-    // 3·cos(1.5708) = 1.102e-5 (numpy gives the same, fixtures/fk/make_fk_fixture.py), just above 1e-5.
+    // SPEC's q = 0 rotation is the ideal (π/2) one; with cisst's snapped alpha and the literal 1.5708 offsets,
+    // entries (1,2) and (2,0) are 7.346e-6 (numpy, fixtures/cisst_fk/cisst_fk.json, case q = 0).
     assert_pose(
         &tip,
         [0.0, 0.0, 0.0065],
         Some([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
-        1.2e-5,
+        1e-5,
     );
     let tip = psm.tip(&[0.0, 0.0, 0.12, 0.0, 0.0, 0.0]).unwrap();
     assert_pose(&tip, [0.0, 0.0, -0.1135], None, 1e-5);

@@ -196,7 +196,11 @@ fn read_trajectory_dispatches_by_extension() {
         Some(Layout::JointsByRows),
     )
     .unwrap_err();
-    assert!(e.to_string().contains("read_bag"), "{e}");
+    // A bag is refused with the two ways in: one arm's messages, or every arm on one grid.
+    assert!(
+        e.to_string().contains("read_arm_messages") && e.to_string().contains("read_recording"),
+        "{e}"
+    );
 }
 
 #[test]

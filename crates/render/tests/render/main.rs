@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 mod analytic;
+mod camera_files;
 mod common;
 mod files;
 mod golden;
