@@ -500,6 +500,14 @@ fn ingest_into(
                                 row.len()
                             ),
                         })?;
+                options.rig.ecm_chain().check_joints(
+                    &q,
+                    options.allow_out_of_limits,
+                    &|j| match j {
+                        Some(j) => format!("{location}: {} joint {} at this stamp", s.arm, j + 1),
+                        None => format!("{location}: {} at this stamp", s.arm),
+                    },
+                )?;
                 Some(q)
             }
             None => None,
