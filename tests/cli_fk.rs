@@ -364,3 +364,30 @@ fn dvrk_files_of_every_release_family() {
         "{err}"
     );
 }
+
+#[test]
+fn a_reader_that_stops_early_is_not_an_error() {
+    // `kinseg fk --file … | head`: 3000 poses (~600 KB of JSON) into a pipe whose reader closes at once.
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let rows: Vec<String> = [0.1, -0.2, 0.12, 0.3, 0.2, -0.1, 0.4]
+        .iter()
+        .map(|v| vec![v.to_string(); 3000].join(" "))
+        .collect();
+    let file = write(dir.path(), "long.txt", &(rows.join("\n") + "\n"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kinseg"))
+        .args(["fk", "--arm", "psm", "--file", &file])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // The read end is dropped here: the rest of the output meets a closed pipe.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(first.starts_with(b"[[["));
+}

@@ -171,7 +171,7 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
             ArmArg::Ecm => ecm_chain.check_joints(&q, args.allow_out_of_limits, &loc)?,
         }
         let out = serde_json::json!({ "arm": arm_name, "tip_in_base": pose_of(&q)? });
-        println!("{out}");
+        print_line(&out)?;
         return Ok(());
     }
     let Some(path) = &args.file else {
@@ -193,7 +193,7 @@ pub fn run(args: &FkArgs) -> anyhow::Result<()> {
     let poses = (0..trajectory.num_steps())
         .map(|s| pose_of(trajectory.step(s).unwrap_or_default()))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    println!("{}", serde_json::to_value(poses)?);
+    print_line(&serde_json::to_value(poses)?)?;
     Ok(())
 }
 
@@ -284,7 +284,7 @@ fn run_urdf(args: &FkArgs, path: &Path) -> anyhow::Result<()> {
             "link": link_name,
             "link_in_root": pose_of(&urdf_q)?,
         });
-        println!("{out}");
+        print_line(&out)?;
         return Ok(());
     }
     let Some(file) = &args.file else {
@@ -301,8 +301,17 @@ fn run_urdf(args: &FkArgs, path: &Path) -> anyhow::Result<()> {
     let poses = (0..trajectory.num_steps())
         .map(|s| pose_of(&arm.urdf_q(trajectory.step(s).unwrap_or_default())?))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    println!("{}", serde_json::to_value(poses)?);
+    print_line(&serde_json::to_value(poses)?)?;
     Ok(())
+}
+
+/// Prints one line to stdout; a reader that closed the pipe early (`kinseg fk … | head`) is not an error.
+fn print_line(value: &impl std::fmt::Display) -> anyhow::Result<()> {
+    use std::io::Write;
+    match writeln!(std::io::stdout().lock(), "{value}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e).context("writing to stdout"),
+        _ => Ok(()),
+    }
 }
 
 /// One arm's recording from `--file`: a bag (that arm's joint-state messages in message order, `--bag-arm` choosing
