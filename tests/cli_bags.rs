@@ -100,6 +100,28 @@ fn fk_file_bag_gives_one_pose_per_message_in_message_order() {
             assert_eq!(got, expected, "{} {topic_arm}", bag.display());
         }
     }
+    // A bag under another name is recognised by its first bytes, as the reader itself does.
+    let dir = tempfile::tempdir().unwrap();
+    for (src, name) in [
+        (containers()[0].clone(), "take.dat"),
+        (containers()[2].clone(), "take.ros2"),
+        (containers()[4].clone(), "take.sqlite"),
+    ] {
+        let renamed = dir.path().join(name);
+        std::fs::copy(&src, &renamed).unwrap();
+        let (code, out, err) = kinseg(&[
+            "fk",
+            "--arm",
+            "psm",
+            "--file",
+            &s(&renamed),
+            "--bag-arm",
+            "PSM1",
+        ]);
+        assert_eq!(code, 0, "{name}: {err}");
+        let messages = joint_messages(&rec, "/PSM1/measured_js");
+        assert_eq!(poses(&out).len(), messages.len(), "{name}");
+    }
     // The ECM is the only arm of its kind: no --bag-arm needed.
     let ecm = kinseg_kinematics::ecm(kinseg_kinematics::Scope::Straight);
     let messages = joint_messages(&rec, "/ECM/measured_js");

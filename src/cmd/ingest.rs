@@ -12,11 +12,9 @@ use anyhow::Context;
 use clap::Args;
 use kinseg_data::ingest::{ingest, IngestOptions, DEFAULT_MAX_GAP_S};
 use kinseg_data::Split;
-use kinseg_kinematics::Rig;
-use kinseg_render::camera_files::split_camera_paths;
-use kinseg_render::{Camera, StereoView};
+use kinseg_render::StereoView;
 
-use super::urdf_args::{instrument, UrdfToolArgs};
+use super::scene_args::{arm_list, SceneFileArgs};
 
 /// Arguments of `kinseg ingest`.
 #[derive(Debug, Args)]
@@ -46,22 +44,11 @@ pub struct IngestArgs {
     /// The video's split in the manifest.
     #[arg(long, default_value = "test", value_name = "train|val|test")]
     pub split: String,
-    /// Where the arms stand: a rig TOML, a dVRK console / SUJ JSON or a camera-registration JSON; default: SPEC
-    /// §2's simulated set-up joints.
-    #[arg(long, value_name = "FILE")]
-    pub rig: Option<PathBuf>,
-    /// The endoscope's calibration (camera TOML, ROS camera_info YAML, OpenCV YAML/XML); default: a 60°
-    /// horizontal field of view at the images' size (a warning says so).
-    #[arg(long, value_name = "FILE")]
-    pub camera: Option<PathBuf>,
-    /// Tool TOML with user meshes; default: the procedural Large Needle Driver.
-    #[arg(long, value_name = "FILE")]
-    pub tool: Option<PathBuf>,
     /// Accept joint values outside the joint limits.
     #[arg(long)]
     pub allow_out_of_limits: bool,
     #[command(flatten)]
-    urdf: UrdfToolArgs,
+    scene: SceneFileArgs,
 }
 
 /// Runs `kinseg ingest`.
@@ -84,28 +71,12 @@ pub fn run(args: &IngestArgs) -> anyhow::Result<()> {
             stem
         }
     };
-    let rig = match &args.rig {
-        Some(p) => Rig::from_file(p)?,
-        None => Rig::default(),
-    };
-    let camera = args
-        .camera
-        .as_deref()
-        .map(|p| Camera::from_files(&split_camera_paths(p), StereoView::Left))
-        .transpose()?;
-    let (arm, model) = instrument(&args.urdf, args.tool.as_deref())?;
+    let rig = args.scene.rig()?;
+    let camera = args.scene.camera(StereoView::Left)?;
+    let (arm, model) = args.scene.instrument()?;
     let options = IngestOptions {
         image_topic: args.image_topic.clone(),
-        arms: args
-            .arms
-            .as_deref()
-            .map(|l| {
-                l.split(',')
-                    .map(|a| a.trim().to_string())
-                    .filter(|a| !a.is_empty())
-                    .collect()
-            })
-            .unwrap_or_default(),
+        arms: arm_list(args.arms.as_deref()),
         max_gap_s: args.max_gap_ms * 1e-3,
         use_record_time: args.use_record_time,
         video,

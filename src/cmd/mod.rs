@@ -11,6 +11,7 @@ pub mod ingest;
 pub mod predict;
 pub mod progress;
 pub mod render;
+pub mod scene_args;
 pub mod shard;
 pub mod smoke;
 pub mod synth;

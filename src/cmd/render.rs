@@ -15,17 +15,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
+use super::scene_args::{arm_list, SceneFileArgs};
 use super::shard::ShardArgs;
-use super::urdf_args::UrdfToolArgs;
 use clap::Args;
 use image::{ImageBuffer, ImageFormat, Luma};
 use kinseg_kinematics::readers::bag::{read_recording, BagOptions};
 use kinseg_kinematics::readers::matrix::Layout;
 use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, JointTrajectory, Rig};
+use kinseg_kinematics::{ArmKind, JointTrajectory};
 use kinseg_render::{
-    render_steps_par, Camera, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder,
-    StereoView,
+    render_steps_par, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder, StereoView,
 };
 
 /// Arguments of `kinseg render`.
@@ -54,18 +53,6 @@ pub struct RenderArgs {
     /// With --bag: time messages by when the recorder received them, not by their header stamps.
     #[arg(long, requires = "bag")]
     pub use_record_time: bool,
-    /// Rig file (arm bases, scope): kinseg TOML, or dVRK JSON (console/system `base_frame`, suj-fixed.json,
-    /// dvrk_camera_registration `PSMn-registration-*.json`); default: SPEC §2's simulated set-up joints.
-    #[arg(long, value_name = "FILE")]
-    pub rig: Option<PathBuf>,
-    /// Camera file: kinseg TOML (fx, fy, cx, cy, width, height, optional [distortion], baseline_m), ROS camera_info
-    /// YAML, OpenCV FileStorage YAML/XML; a stereo pair as `left.yaml,right.yaml` (ROS) or
-    /// `intrinsics.yml,extrinsics.yml` (OpenCV); default: 720×576, 60° HFOV.
-    #[arg(long, value_name = "FILE")]
-    pub camera: Option<PathBuf>,
-    /// Tool TOML with user meshes (STL/OBJ/DAE attached to DH frames); default: the procedural Large Needle Driver.
-    #[arg(long, value_name = "FILE")]
-    pub tool: Option<PathBuf>,
     /// Also write part labels (10 shaft, 20 wrist, 30 jaws) to DIR/parts/NNN.png.
     #[arg(long)]
     pub parts: bool,
@@ -94,7 +81,7 @@ pub struct RenderArgs {
     #[arg(long)]
     skip_existing: bool,
     #[command(flatten)]
-    urdf: UrdfToolArgs,
+    scene: SceneFileArgs,
     #[command(flatten)]
     shard: ShardArgs,
 }
@@ -103,15 +90,9 @@ pub struct RenderArgs {
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let layout: Option<Layout> = args.layout.as_deref().map(str::parse).transpose()?;
     let view: StereoView = args.view.parse()?;
-    let camera = match &args.camera {
-        Some(p) => Camera::from_files(&kinseg_render::camera_files::split_camera_paths(p), view)?,
-        None => Camera::default(),
-    };
-    let rig = match &args.rig {
-        Some(p) => Rig::from_file(p)?,
-        None => Rig::default(),
-    };
-    let (arm, model) = super::urdf_args::instrument(&args.urdf, args.tool.as_deref())?;
+    let camera = args.scene.camera(view)?.unwrap_or_default();
+    let rig = args.scene.rig()?;
+    let (arm, model) = args.scene.instrument()?;
     let options = RasterOptions {
         z_near_m: args.z_near_m,
         supersample: args.supersample,
@@ -172,7 +153,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let builder = SceneBuilder::with_arm(rig, arm, model).with_view(&camera, view)?;
     builder
         .check_arms(arms.iter().map(|(n, _)| n.as_str()))
-        .with_context(|| match &args.rig {
+        .with_context(|| match &args.scene.rig {
             Some(p) => format!("{}: the rig does not place every recorded arm", p.display()),
             None => "the default rig does not place every recorded arm".to_string(),
         })?;
@@ -258,16 +239,7 @@ fn bag_arms(args: &RenderArgs, bag: &Path) -> anyhow::Result<Recordings> {
         None => None,
     };
     let options = BagOptions {
-        arms: args
-            .bag_arms
-            .as_deref()
-            .map(|l| {
-                l.split(',')
-                    .map(|a| a.trim().to_string())
-                    .filter(|a| !a.is_empty())
-                    .collect()
-            })
-            .unwrap_or_default(),
+        arms: arm_list(args.bag_arms.as_deref()),
         period_s,
         use_record_time: args.use_record_time,
     };

@@ -21,6 +21,10 @@
 //! out, and listed in the report with the reason, when it lies before the first or after the last joint message of
 //! any arm (never extrapolated), or inside a gap between two joint messages longer than
 //! [`IngestOptions::max_gap_s`] (never interpolated across a dropout). Frames are numbered in image message order.
+//!
+//! The bag is read twice: first the joint states of every arm (held in memory: a few MB per hour of recording),
+//! then the images, streamed one at a time, so memory stays that of one frame. Where a ROS1 bag or an MCAP file
+//! interleaves images and joint states in the same chunks, the first pass decompresses the image chunks too.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -164,6 +164,44 @@ enum Container {
     Ros2(PathBuf, Vec<Storage>),
 }
 
+/// What a file's first bytes say it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Magic {
+    Ros1,
+    Mcap,
+    Sqlite,
+    Other,
+}
+
+fn magic(path: &Path) -> std::io::Result<Magic> {
+    let mut head = [0u8; 16];
+    let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut head))?;
+    let head = head.get(..n).unwrap_or_default();
+    Ok(if head.starts_with(b"\x89MCAP") {
+        Magic::Mcap
+    } else if head.starts_with(b"SQLite format 3\0") {
+        Magic::Sqlite
+    } else if head.starts_with(b"#ROSBAG V2.0") {
+        Magic::Ros1
+    } else {
+        Magic::Other
+    })
+}
+
+/// Whether `path` names a recording that [`read_recording`] reads rather than one arm's file: a ROS 2 bag folder
+/// (holding `metadata.yaml`) or its `metadata.yaml`, a `.bag`, `.mcap` or `.db3` file, or a file of another name
+/// whose first bytes are those of a ROS1 bag, an MCAP file or an SQLite database (what the reader itself goes by).
+pub fn is_recording(path: &Path) -> bool {
+    if path.is_dir() {
+        return path.join("metadata.yaml").is_file();
+    }
+    if path.file_name().is_some_and(|n| n == "metadata.yaml") {
+        return true;
+    }
+    matches!(ros2::ext_of(path).as_deref(), Some("bag" | "mcap" | "db3"))
+        || magic(path).is_ok_and(|m| m != Magic::Other)
+}
+
 impl Container {
     fn open(path: &Path) -> Result<Self> {
         if path.is_dir() {
@@ -181,20 +219,11 @@ impl Container {
                     .unwrap_or(Path::new("."));
                 return Ok(Self::Ros2(dir.to_path_buf(), ros2::folder_storage(dir)?));
             }
-            _ => {
-                let mut head = [0u8; 16];
-                let n = std::fs::File::open(path)
-                    .and_then(|mut f| f.read(&mut head))
-                    .map_err(|e| KinematicsError::io(path, e))?;
-                let head = head.get(..n).unwrap_or_default();
-                if head.starts_with(b"\x89MCAP") {
-                    Some(Storage::Mcap(path.to_path_buf()))
-                } else if head.starts_with(b"SQLite format 3\0") {
-                    Some(Storage::Sqlite(path.to_path_buf()))
-                } else {
-                    None
-                }
-            }
+            _ => match magic(path).map_err(|e| KinematicsError::io(path, e))? {
+                Magic::Mcap => Some(Storage::Mcap(path.to_path_buf())),
+                Magic::Sqlite => Some(Storage::Sqlite(path.to_path_buf())),
+                Magic::Ros1 | Magic::Other => None,
+            },
         };
         Ok(match storage {
             Some(s) => Self::Ros2(path.to_path_buf(), vec![s]),

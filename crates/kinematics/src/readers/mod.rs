@@ -14,6 +14,8 @@ use std::path::Path;
 use crate::error::{KinematicsError, Result};
 use crate::source::{ArmKind, JointTrajectory};
 
+pub use bag::is_recording;
+
 /// Reads one arm's trajectory, choosing the reader by extension and content: a `.csv` or `.tsv` file (any case)
 /// whose first value line is all numbers is a headerless matrix (MATLAB `writematrix` / `csvwrite`,
 /// `numpy.savetxt`) → [`matrix::parse_matrix`] with `layout`; one with a header row → [`csv::parse_csv`]; anything
@@ -46,23 +48,4 @@ pub fn read_trajectory(
         )),
         _ => matrix::read_matrix(path, kind, layout),
     }
-}
-
-/// Whether `path` names a recording container rather than one arm's file: a ROS1 `.bag`, a ROS 2 `.mcap` or
-/// `.db3`, a ROS 2 bag folder (holding `metadata.yaml`) or its `metadata.yaml` (by name only; the readers check
-/// the content).
-pub fn is_recording(path: &Path) -> bool {
-    if path.is_dir() {
-        return path.join("metadata.yaml").is_file();
-    }
-    if path.file_name().is_some_and(|n| n == "metadata.yaml") {
-        return true;
-    }
-    matches!(
-        path.extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref(),
-        Some("bag" | "mcap" | "db3")
-    )
 }
