@@ -1,12 +1,18 @@
-//! The paper's comparison through the library API, on a tiny synthetic dataset: how the four plug-in traits
-//! compose.
+//! The paper's comparison through the library API, on a tiny synthetic dataset: the four plug-in traits
+//! composed into the whole experiment, the kinematic-noise study included.
 //!
-//! - `KinematicSource`: a test video's recorded joint values, read from its files into a `Recording`;
-//! - `MaskRenderer`: the CPU rasteriser draws the simulated tool masks from them (checked against the dataset's
-//!   own `simulation/` masks);
+//! - `KinematicSource`: each test video's recorded joint values (`VideoKinematics` hands the experiment a
+//!   `Box<dyn KinematicSource>` per video);
+//! - `MaskRenderer`: a `Box<dyn MaskRenderer>` per video draws the simulated tool masks from them, streamed batch
+//!   by batch by a `SimMaskSource`; the noise study's added base error is a `RigAdjustment` on the rig, not a
+//!   branch in the experiment;
 //! - `Segmenter`: two trained networks (TernausNet-11, image only; the dual network, frame + simulated mask) and
 //!   the sim-only baseline, side by side as `Box<dyn Segmenter>`;
-//! - `Metric`: IoU and Dice as `Box<dyn Metric>`, one report each, printed in the paper's Table 1 layout.
+//! - `Metric`: IoU and Dice as `Box<dyn Metric>`, chosen by name; one report each, printed in the paper's
+//!   Table 1 layout, and the noise study's table.
+//!
+//! Past the construction of the parts (`main`'s first half), the experiment's code path (`run_experiment`)
+//! names traits only.
 //!
 //! ```sh
 //! cargo run --release --example compare_baselines [-- OUT_DIR]
@@ -14,19 +20,73 @@
 //! Without OUT_DIR a temporary folder is used. The networks are tiny (width 0.125, 64×96 input, 2 epochs) so the
 //! example runs in well under a minute; `kinseg compare` is the same at any scale.
 
-use std::path::PathBuf;
-use std::sync::Arc;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use kinseg::{Experiment, InputSize, Method, SimSource, SmokeSpec};
-use kinseg_data::{generate, read_gray, Dataset, Split, SynthConfig, SynthJob};
-use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, KinematicSource, Psm, Recording, Rig};
-use kinseg_metrics::{Dice, Iou, Metric, Subset, Threshold};
-use kinseg_model::{load_split, train, ModelKind, Segmenter, SimOnly, TrainConfig};
-use kinseg_render::{
-    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
+use kinseg::{BaseError, Experiment, NoiseStudy, SmokeSpec};
+use kinseg_data::{
+    generate, read_gray, Dataset, RenderedSimulation, RendererFactory, SimMaskSource, Split,
+    SynthConfig, SynthJob, Video,
 };
+use kinseg_metrics::{metrics_by_name, Metric, Subset, Threshold};
+use kinseg_model::{load_split, train, ModelKind, Segmenter, SimOnly, TrainConfig};
+use kinseg_render::{MaskRenderer, RasterOptions, Rasteriser};
+
+/// The simulated masks of every video: drawn from its kinematics by `renderer`, each PSM base moved by
+/// `base_error_mm` (0: as recorded).
+fn simulation(
+    renderer: fn() -> RendererFactory,
+    base_error_mm: f64,
+    seed: u64,
+) -> kinseg::experiment::Result<Box<dyn SimMaskSource>> {
+    let mut sims = RenderedSimulation::new().with_renderer(renderer());
+    if base_error_mm > 0.0 {
+        sims = sims.with_adjustment(BaseError::new(base_error_mm, seed)?);
+    }
+    Ok(Box::new(sims))
+}
+
+/// The experiment itself, through the traits alone: segmenters × metrics on the test videos, clean and with
+/// smoke, with simulated masks from `sims`; then the noise study at `levels_mm` with masks from `sims_at`.
+fn run_experiment(
+    segmenters: Vec<Box<dyn Segmenter>>,
+    metrics: Vec<Box<dyn Metric + Send + Sync>>,
+    sims: &dyn SimMaskSource,
+    sims_at: &dyn Fn(f64) -> kinseg::experiment::Result<Box<dyn SimMaskSource>>,
+    data: &Path,
+    test: &[&Video],
+    levels_mm: &[f64],
+) -> anyhow::Result<()> {
+    let mut experiment = Experiment {
+        methods: segmenters,
+        metrics,
+        smoke: Some(SmokeSpec {
+            seed: 7,
+            alpha: 0.5,
+        }),
+        threshold: Threshold::new(0.3)?,
+        batch: 4,
+        reference: Some("dual".into()),
+        overlays: false,
+    };
+    let outcome = experiment.run(data, test, sims, &|_| {})?;
+    for report in &outcome.reports {
+        let table = report.table(&[Subset::clean(), Subset::smoke()])?;
+        println!("{}", table.to_markdown());
+    }
+    let study = NoiseStudy::run(
+        &mut experiment,
+        "iou",
+        &outcome.reports,
+        data,
+        test,
+        levels_mm,
+        sims_at,
+        &mut (),
+    )?;
+    println!("{}", study.to_markdown());
+    Ok(())
+}
 
 fn main() -> anyhow::Result<()> {
     let tmp;
@@ -52,55 +112,45 @@ fn main() -> anyhow::Result<()> {
     let ds = Dataset::open(&data)?;
     let test: Vec<_> = ds.split(Split::Test).collect();
 
-    // KinematicSource + MaskRenderer: the test video's simulated masks, drawn again from its recording.
-    let video = test.first().context("no test video")?;
-    let files = video.kinematics.as_ref().context("no kinematics files")?;
-    let mut recording = Recording::new();
-    for (arm, path) in files.psms() {
-        recording.insert(
-            arm,
-            read_trajectory(path, ArmKind::Psm, files.parsed_layout()?)?,
-        )?;
+    // MaskRenderer: the CPU rasteriser, behind `Box<dyn MaskRenderer>`, one per video.
+    fn rasteriser() -> RendererFactory {
+        Box::new(|| {
+            Ok(Box::new(Rasteriser::new(RasterOptions::default())?) as Box<dyn MaskRenderer>)
+        })
     }
-    let source: &dyn KinematicSource = &recording;
-    let rig = Rig::from_file(video.rig.as_ref().context("no rig")?)?;
-    let camera = Camera::from_file(video.camera.as_ref().context("no camera")?)?;
-    let builder = SceneBuilder::new(
-        rig,
-        Psm::large_needle_driver(),
-        Arc::new(ToolModel::large_needle_driver()),
-    );
-    let mut renderer: Box<dyn MaskRenderer> = Box::new(Rasteriser::new(RasterOptions::default())?);
-    let mut scene = Scene::default();
-    let mut mask = image::GrayImage::new(camera.width_px, camera.height_px);
-    let arms = source.arm_names();
-    for (step, rec) in video.frames.iter().enumerate() {
-        let q: Vec<(&str, &[f64])> = arms
-            .iter()
-            .filter_map(|a| source.joints(a, step).map(|q| (a.as_str(), q)))
-            .collect();
-        builder.build_into(&q, None, &mut scene)?;
-        renderer.render(&scene, &camera, &mut RenderTarget::mask_only(&mut mask))?;
-        let stored = read_gray(rec.simulation.as_ref().context("no simulated mask")?)?;
-        if stored != mask {
-            bail!(
-                "frame {}: the re-rendered mask differs from the dataset's",
-                rec.name
-            );
+    // KinematicSource → MaskRenderer: the masks drawn again from each test video's recording match the
+    // dataset's own `simulation/` files, streamed in batches of 3.
+    let sims = simulation(rasteriser, 0.0, 0)?;
+    for video in &test {
+        let mut masks = sims.for_video(video)?;
+        let mut batch = Vec::new();
+        for start in (0..masks.num_frames()).step_by(3) {
+            let end = (start + 3).min(masks.num_frames());
+            masks.masks_into(start..end, &mut batch)?;
+            for (rec, mask) in video.frames[start..end].iter().zip(&batch) {
+                let stored = read_gray(rec.simulation.as_ref().context("no simulated mask")?)?;
+                if &stored != mask {
+                    bail!(
+                        "{} frame {}: the re-rendered mask differs from the dataset's",
+                        video.name,
+                        rec.name
+                    );
+                }
+            }
         }
+        println!(
+            "{}: re-rendered {} simulated masks from its kinematics, identical to the dataset's",
+            video.name,
+            video.frames.len()
+        );
     }
-    println!(
-        "re-rendered {} simulated masks of {} from its kinematics: identical to the dataset's",
-        video.frames.len(),
-        video.name
-    );
 
     // Segmenter: train two networks briefly, then line them up with the sim-only baseline.
     let (h, w) = (64, 96);
     let train_set = load_split(&ds, Split::Train, h, w, true)?;
     let val_set = load_split(&ds, Split::Val, h, w, true)?;
-    let mut methods = Vec::new();
-    for kind in [ModelKind::Ternausnet11, ModelKind::Dual] {
+    let mut segmenters: Vec<Box<dyn Segmenter>> = Vec::new();
+    for kind in [ModelKind::TERNAUSNET11, ModelKind::DUAL] {
         let tc = TrainConfig {
             model: kind,
             width: 0.125,
@@ -117,39 +167,23 @@ fn main() -> anyhow::Result<()> {
             "{kind}: best validation IoU {:.3} after {} epochs",
             summary.best_val_iou, summary.epochs_done
         );
+        // The checkpoint records the input size, which the network then reports (`Segmenter::input_size`).
         let (net, _) = kinseg_model::load_checkpoint(&summary.best, Some(kind))?;
-        let segmenter: Box<dyn Segmenter> = Box::new(net);
-        methods.push(Method {
-            segmenter,
-            input: InputSize::Resized {
-                height: h,
-                width: w,
-            },
-        });
+        segmenters.push(Box::new(net));
     }
-    methods.push(Method {
-        segmenter: Box::new(SimOnly),
-        input: InputSize::Native,
-    });
+    segmenters.push(Box::new(SimOnly));
 
-    // Metric: IoU and Dice; one experiment runs every segmenter clean and with smoke.
-    let metrics: Vec<Box<dyn Metric + Send + Sync>> = vec![Box::new(Iou), Box::new(Dice)];
-    let experiment = Experiment {
-        methods,
+    // Metric: IoU and Dice, by name.
+    let metrics = metrics_by_name(&["iou", "dice"])?;
+
+    let seed = 11;
+    run_experiment(
+        segmenters,
         metrics,
-        smoke: Some(SmokeSpec {
-            seed: 7,
-            alpha: 0.5,
-        }),
-        threshold: Threshold::new(0.3)?,
-        batch: 4,
-        reference: Some("dual".into()),
-        overlays: false,
-    };
-    let outcome = experiment.run(&data, &test, SimSource::Files, &|_| {})?;
-    for report in &outcome.reports {
-        let table = report.table(&[Subset::clean(), Subset::smoke()])?;
-        println!("{}", table.to_markdown());
-    }
-    Ok(())
+        sims.as_ref(),
+        &|level| simulation(rasteriser, level, seed),
+        &data,
+        &test,
+        &[0.0, 2.0, 5.0],
+    )
 }

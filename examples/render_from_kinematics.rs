@@ -1,5 +1,6 @@
-//! Simulated tool masks from a recording, through the library API: read the paper's 7×N matrices, place the
-//! arms with the default rig, render each time step and write the masks.
+//! Simulated tool masks from a recording, through the library API: read the paper's 7×N matrices into a
+//! `Recording` (a `KinematicSource`), place the arms with the default rig, render each time step and write the
+//! masks.
 //!
 //! ```sh
 //! cargo run --release --example render_from_kinematics -- examples/data/psm1.txt examples/data/psm2.txt out/
@@ -9,10 +10,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
-use kinseg_kinematics::readers::matrix::read_matrix;
-use kinseg_kinematics::{ArmKind, Psm, Rig};
+use kinseg_data::KinematicsFiles;
+use kinseg_kinematics::{KinematicSource, Psm, Rig};
 use kinseg_render::{
-    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
+    psm_arms, Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder,
+    ToolModel,
 };
 
 fn main() -> anyhow::Result<()> {
@@ -21,18 +23,21 @@ fn main() -> anyhow::Result<()> {
         bail!("usage: render_from_kinematics PSM1.txt PSM2.txt OUT_DIR");
     };
     let psm = Psm::large_needle_driver();
-    let recordings = [
-        ("PSM1", read_matrix(psm1, ArmKind::Psm, None)?),
-        ("PSM2", read_matrix(psm2, ArmKind::Psm, None)?),
-    ];
-    for (_, t) in &recordings {
-        t.check_psm(&psm, false)?;
+    // The KinematicSource: both arms' files read into one recording (same length, checked).
+    let recording = KinematicsFiles {
+        psm1: Some(psm1.clone()),
+        psm2: Some(psm2.clone()),
+        ..KinematicsFiles::default()
     }
-    let steps = recordings
-        .iter()
-        .map(|(_, t)| t.num_steps())
-        .min()
-        .unwrap_or(0);
+    .read_recording()?;
+    let arms = psm_arms(&recording);
+    for name in &arms {
+        if let Some(t) = recording.arm(name) {
+            t.check_psm(&psm, false)?;
+        }
+    }
+    let arms: Vec<&str> = arms.iter().map(String::as_str).collect();
+    let steps = recording.num_steps();
     // The four traits' renderer side: a SceneBuilder turns joint values into posed tools in the OpenCV camera
     // frame; any MaskRenderer (here the CPU rasteriser) draws them into a caller-owned buffer.
     let builder = SceneBuilder::new(
@@ -47,15 +52,11 @@ fn main() -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let mut covered = 0usize;
     for step in 0..steps {
-        let arms: Vec<(&str, &[f64])> = recordings
-            .iter()
-            .map(|(name, t)| (*name, t.step(step).unwrap_or_default()))
-            .collect();
-        builder.build_into(&arms, None, &mut scene)?;
+        builder.build_step_into(&recording, step, &arms, &mut scene)?;
         renderer.render(&scene, &camera, &mut RenderTarget::mask_only(&mut mask))?;
         covered += mask.iter().filter(|&&v| v != 0).count();
         let path = out.join(format!("{step:03}.png"));
-        kinseg_groundtruth::write_gray_atomic(&path, &mask)?;
+        kinseg_io::write_png(&path, &mask)?;
     }
     println!(
         "rendered {steps} masks of {}×{} into {} (mean tool area {:.1} %)",

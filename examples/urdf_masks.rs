@@ -12,11 +12,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
-use kinseg_kinematics::readers::matrix::read_matrix;
-use kinseg_kinematics::{ArmKind, ArmKinematics, Psm, Rig};
+use kinseg_data::KinematicsFiles;
+use kinseg_kinematics::{ArmKinematics, KinematicSource, Psm, Rig};
 use kinseg_render::{
-    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, SceneBuilder, ToolModel,
-    UrdfTool, UrdfToolOptions,
+    psm_arms, Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder,
+    ToolModel, UrdfTool, UrdfToolOptions,
 };
 
 fn main() -> anyhow::Result<()> {
@@ -29,24 +29,20 @@ fn main() -> anyhow::Result<()> {
         &root.join("examples/data/surrol/psm/psm.urdf"),
         &UrdfToolOptions::default(),
     )?;
-    let recordings = [
-        (
-            "PSM1",
-            read_matrix(&root.join("examples/data/psm1.txt"), ArmKind::Psm, None)?,
-        ),
-        (
-            "PSM2",
-            read_matrix(&root.join("examples/data/psm2.txt"), ArmKind::Psm, None)?,
-        ),
-    ];
-    for (_, t) in &recordings {
-        t.check_psm(&urdf.arm as &dyn ArmKinematics, false)?;
+    let recording = KinematicsFiles {
+        psm1: Some(root.join("examples/data/psm1.txt")),
+        psm2: Some(root.join("examples/data/psm2.txt")),
+        ..KinematicsFiles::default()
     }
-    let steps = recordings
-        .iter()
-        .map(|(_, t)| t.num_steps())
-        .min()
-        .unwrap_or(0);
+    .read_recording()?;
+    let arms = psm_arms(&recording);
+    for name in &arms {
+        if let Some(t) = recording.arm(name) {
+            t.check_psm(&urdf.arm as &dyn ArmKinematics, false)?;
+        }
+    }
+    let arms: Vec<&str> = arms.iter().map(String::as_str).collect();
+    let steps = recording.num_steps();
     let builders = [
         SceneBuilder::new(Rig::default(), urdf.arm.clone(), Arc::clone(&urdf.model)),
         SceneBuilder::new(
@@ -58,6 +54,7 @@ fn main() -> anyhow::Result<()> {
     let camera = Camera::default().resized(360, 288)?;
     let (w, h) = (camera.width_px, camera.height_px);
     let mut renderer = Rasteriser::new(RasterOptions::default())?;
+    let mut scenes = [Scene::default(), Scene::default()];
     let mut masks = [
         vec![0u8; camera.pixel_count()],
         vec![0u8; camera.pixel_count()],
@@ -66,13 +63,9 @@ fn main() -> anyhow::Result<()> {
     let mut figure_img = image::RgbImage::new(2 * w, 2 * h);
     let mut ious = Vec::with_capacity(steps);
     for step in 0..steps {
-        let arms: Vec<(&str, &[f64])> = recordings
-            .iter()
-            .map(|(name, t)| (*name, t.step(step).unwrap_or_default()))
-            .collect();
-        for (builder, mask) in builders.iter().zip(&mut masks) {
-            let scene = builder.build(&arms, None)?;
-            renderer.render(&scene, &camera, &mut RenderTarget::mask_only(mask))?;
+        for ((builder, scene), mask) in builders.iter().zip(&mut scenes).zip(&mut masks) {
+            builder.build_step_into(&recording, step, &arms, scene)?;
+            renderer.render(scene, &camera, &mut RenderTarget::mask_only(mask))?;
         }
         let (mut inter, mut union) = (0usize, 0usize);
         for (a, b) in masks[0].iter().zip(&masks[1]) {
@@ -113,9 +106,7 @@ fn main() -> anyhow::Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
     }
-    let mut png = Vec::new();
-    figure_img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;
-    kinseg_groundtruth::write_bytes_atomic(figure, &png)?;
+    kinseg_io::write_png(figure, &figure_img)?;
     let mut sorted = ious.clone();
     sorted.sort_by(f64::total_cmp);
     let median = if sorted.is_empty() {

@@ -13,11 +13,10 @@ use std::path::Path;
 
 use image::{imageops, GrayImage, Luma, Rgb, RgbImage};
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, DataError, FrameRecord,
-    Preprocess, Video,
+    add_smoke, frame_seed, load_ground_truth, read_rgb, DataError, Preprocess, SimMaskSource, Video,
 };
 use kinseg_metrics::{
-    overlay, Confusion, FrameInfo, Metric, MetricsError, OverlayLayer, OverlayOptions, Report,
+    overlay, score_all, FrameInfo, Metric, MetricsError, OverlayLayer, OverlayOptions, Report,
     Threshold,
 };
 use kinseg_model::{ModelError, Segmenter};
@@ -62,22 +61,30 @@ pub enum InputSize {
     },
 }
 
-/// One method under test: a segmenter and the input size it expects.
-pub struct Method {
-    /// The method.
-    pub segmenter: Box<dyn Segmenter>,
-    /// Its input size.
-    pub input: InputSize,
-}
-
-impl std::fmt::Debug for Method {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Method")
-            .field("segmenter", &self.segmenter.name())
-            .field("input", &self.input)
-            .finish()
+impl InputSize {
+    /// The size `seg` sees its input at: [`Segmenter::input_size`] when it has one (a network: the size it was
+    /// trained at), the frame as recorded otherwise (the sim-only baseline).
+    pub fn of(seg: &dyn Segmenter) -> Self {
+        match seg.input_size() {
+            Some((height, width)) => Self::Resized { height, width },
+            None => Self::Native,
+        }
     }
 }
+
+/// Progress of a counted stage of work (the frames of a test run), shown by the caller: the CLI draws a bar, a
+/// library user may log or ignore it (every method does nothing by default).
+pub trait StageProgress {
+    /// A stage begins ("test", "noise 5 mm"), of `total` steps (frames).
+    fn stage_start(&mut self, _label: &str, _total: u64) {}
+    /// `n` more steps of the current stage are done.
+    fn stage_advance(&self, _n: u64) {}
+    /// The current stage ends.
+    fn stage_end(&mut self) {}
+}
+
+/// Progress that shows nothing.
+impl StageProgress for () {}
 
 /// The smoke added to every test frame of the smoke condition (SPEC §4, seeded per frame by name).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -107,25 +114,10 @@ impl Condition {
     }
 }
 
-/// Where the simulated masks come from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SimSource {
-    /// The dataset's `simulation/` files.
-    Files,
-    /// Rendered again from the recorded kinematics with `base_error_mm` of extra base (hand-eye) translation
-    /// error per arm ([`crate::noise::perturbed_simulation`]).
-    Perturbed {
-        /// Norm of the added translation, mm.
-        base_error_mm: f64,
-        /// Seed of the error directions.
-        seed: u64,
-    },
-}
-
 /// Every method on the same frames, scored by every metric.
 pub struct Experiment {
-    /// The methods, in report column order.
-    pub methods: Vec<Method>,
+    /// The methods, in report column order; each sees its input at [`InputSize::of`] it.
+    pub methods: Vec<Box<dyn Segmenter>>,
     /// The metrics; one report each.
     pub metrics: Vec<Box<dyn Metric + Send + Sync>>,
     /// Smoke for the second condition; `None` runs the clean condition only.
@@ -143,7 +135,14 @@ pub struct Experiment {
 impl std::fmt::Debug for Experiment {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Experiment")
-            .field("methods", &self.methods)
+            .field(
+                "methods",
+                &self
+                    .methods
+                    .iter()
+                    .map(|m| (m.name(), InputSize::of(m.as_ref())))
+                    .collect::<Vec<_>>(),
+            )
             .field(
                 "metrics",
                 &self.metrics.iter().map(|m| m.name()).collect::<Vec<_>>(),
@@ -175,10 +174,9 @@ impl Outcome {
 }
 
 /// Probability maps of `seg` for raw `frames` (and raw simulated masks), as 8-bit images of `gt_size`
-/// (width, height): the input is preprocessed to `input`, the output resized back into the crop.
+/// (width, height): the input is preprocessed to [`InputSize::of`] `seg`, the output resized back into the crop.
 pub fn predict_at_ground_truth(
     seg: &dyn Segmenter,
-    input: InputSize,
     frames: &[RgbImage],
     sims: Option<&[GrayImage]>,
     gt_size: (u32, u32),
@@ -195,7 +193,7 @@ pub fn predict_at_ground_truth(
         None
     };
     let (gw, gh) = gt_size;
-    match input {
+    match InputSize::of(seg) {
         InputSize::Native => {
             let probs = seg.predict(frames, sims)?;
             Ok(probs
@@ -325,12 +323,14 @@ impl Experiment {
     }
 
     /// Runs every method on `videos` (from the dataset at `dataset_root`) under every condition, with
-    /// simulated masks from `sims`; `progress` is called with the number of frames done per batch.
+    /// simulated masks from `sims` (e.g. [`kinseg_data::SimulationFiles`], or [`kinseg_data::RenderedSimulation`]
+    /// with a [`kinseg_kinematics::RigAdjustment`] such as the noise study's), asked for batch by batch and only
+    /// when a method needs them; `progress` is called with the number of frames done per batch.
     pub fn run(
         &self,
         dataset_root: &Path,
         videos: &[&Video],
-        sims: SimSource,
+        sims: &dyn SimMaskSource,
         progress: &dyn Fn(u64),
     ) -> Result<Outcome> {
         if self.methods.is_empty() || self.metrics.is_empty() {
@@ -343,7 +343,7 @@ impl Experiment {
                 "batch size 0: expected at least 1".into(),
             ));
         }
-        let needs_sim = self.methods.iter().any(|m| m.segmenter.needs_sim_mask());
+        let needs_sim = self.methods.iter().any(|m| m.needs_sim_mask());
         let conditions = self.conditions();
         let mut scores: Vec<Scores> = conditions
             .iter()
@@ -361,20 +361,21 @@ impl Experiment {
                 )));
             }
             let occluded = occlusion_flags(dataset_root, video)?;
-            let rendered = match (needs_sim, sims) {
-                (
-                    true,
-                    SimSource::Perturbed {
-                        base_error_mm,
-                        seed,
-                    },
-                ) => Some(crate::noise::perturbed_simulation(
-                    video,
-                    base_error_mm,
-                    seed,
-                )?),
-                _ => None,
+            let mut masks = if needs_sim {
+                let m = sims.for_video(video)?;
+                if m.num_frames() != video.frames.len() {
+                    return Err(ExperimentError::Invalid(format!(
+                        "video {}: {} simulated masks for {} frames",
+                        video.name,
+                        m.num_frames(),
+                        video.frames.len()
+                    )));
+                }
+                Some(m)
+            } else {
+                None
             };
+            let mut sim_batch: Vec<GrayImage> = Vec::new();
             let overlay_at = video.frames.len() / 2;
             for (c0, chunk) in video.frames.chunks(self.batch).enumerate() {
                 let first = c0 * self.batch;
@@ -386,12 +387,12 @@ impl Experiment {
                     .iter()
                     .map(load_ground_truth)
                     .collect::<std::result::Result<_, _>>()?;
-                let sim_masks: Option<Vec<GrayImage>> = if !needs_sim {
-                    None
-                } else if let Some(r) = &rendered {
-                    Some(r[first..first + chunk.len()].to_vec())
-                } else {
-                    Some(read_sims(video, chunk)?)
+                let sim_masks: Option<&[GrayImage]> = match &mut masks {
+                    Some(m) => {
+                        m.masks_into(first..first + chunk.len(), &mut sim_batch)?;
+                        Some(sim_batch.as_slice())
+                    }
+                    None => None,
                 };
                 let gt_size = gts[0].dimensions();
                 if let Some(bad) = gts.iter().position(|g| g.dimensions() != gt_size) {
@@ -420,13 +421,7 @@ impl Experiment {
                     };
                     let mut preds = Vec::with_capacity(self.methods.len());
                     for m in &self.methods {
-                        let p = predict_at_ground_truth(
-                            m.segmenter.as_ref(),
-                            m.input,
-                            frames,
-                            sim_masks.as_deref(),
-                            gt_size,
-                        )?;
+                        let p = predict_at_ground_truth(m.as_ref(), frames, sim_masks, gt_size)?;
                         preds.push(p);
                     }
                     let sc = &mut scores[ci];
@@ -440,9 +435,9 @@ impl Experiment {
                                 }),
                         );
                         for (mi, p) in preds.iter().enumerate() {
-                            let counts = Confusion::from_images(&p[k], gt, self.threshold)?;
-                            for (ki, metric) in self.metrics.iter().enumerate() {
-                                sc.values[ki][mi].push(metric.score(&counts));
+                            let frame_scores = score_all(&self.metrics, &p[k], gt, self.threshold)?;
+                            for (ki, score) in frame_scores.into_iter().enumerate() {
+                                sc.values[ki][mi].push(score);
                             }
                         }
                         if self.overlays && first + k == overlay_at {
@@ -450,7 +445,7 @@ impl Experiment {
                                 .methods
                                 .iter()
                                 .zip(&preds)
-                                .map(|(m, p)| (m.segmenter.name(), &p[k]))
+                                .map(|(m, p)| (m.name(), &p[k]))
                                 .collect();
                             overlays.insert(
                                 (video.name.clone(), condition),
@@ -471,10 +466,10 @@ impl Experiment {
                     .iter()
                     .flat_map(|s| s.values[ki][mi].iter().copied())
                     .collect();
-                report.add_method(m.segmenter.name(), v)?;
+                report.add_method(m.name(), v)?;
             }
             if let Some(r) = &self.reference {
-                if self.methods.iter().any(|m| m.segmenter.name() == r) {
+                if self.methods.iter().any(|m| m.name() == r) {
                     report.set_reference(r)?;
                 }
             }
@@ -482,21 +477,6 @@ impl Experiment {
         }
         Ok(Outcome { reports, overlays })
     }
-}
-
-fn read_sims(video: &Video, chunk: &[FrameRecord]) -> Result<Vec<GrayImage>> {
-    chunk
-        .iter()
-        .map(|rec| {
-            let path = rec.simulation.as_ref().ok_or_else(|| {
-                ExperimentError::Invalid(format!(
-                    "frame {} of video {} has no simulated mask",
-                    rec.name, video.name
-                ))
-            })?;
-            Ok(read_gray(path)?)
-        })
-        .collect()
 }
 
 /// The overlay figure of one frame: one panel per method, each the frame with the ground truth's outline

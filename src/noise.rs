@@ -8,20 +8,16 @@
 //! Image-only methods do not read the masks, so their scores are the same at every level.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use image::GrayImage;
-use kinseg_data::{frame_seed, Video};
-use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, Psm, Rig};
+use kinseg_data::{frame_seed, RenderedSimulation, SimMaskSource, Video};
+use kinseg_kinematics::{Rig, RigAdjustment};
 use kinseg_metrics::{Curve, LinePlotOptions, Report, Subset, Summary};
-use kinseg_render::{
-    Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder, ToolModel,
-};
+use kinseg_model::Segmenter;
 use nalgebra::{Translation3, Vector3};
 use serde::Serialize;
 
-use crate::experiment::{Condition, ExperimentError, Result};
+use crate::experiment::{Condition, Experiment, ExperimentError, Result, StageProgress};
 
 /// A unit vector uniform on the sphere, from two 64-bit hashes.
 fn direction(seed: u64, key: &str) -> Vector3<f64> {
@@ -33,95 +29,75 @@ fn direction(seed: u64, key: &str) -> Vector3<f64> {
     Vector3::new(r * phi.cos(), r * phi.sin(), z)
 }
 
-/// The video's simulated masks rendered from its recorded kinematics with every PSM base moved by
-/// `base_error_mm` (norm, mm) in a seeded direction; one mask per frame, in frame order (frame i = time step i).
+/// The study's added base (hand-eye) error as a [`RigAdjustment`]: every PSM base of a video's rig moved by a
+/// translation of norm `base_error_mm` in a direction drawn once per (seed, video, arm), the same at every level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseError {
+    base_error_mm: f64,
+    seed: u64,
+}
+
+impl BaseError {
+    /// `base_error_mm` (norm, mm) in directions drawn from `seed`. Fails unless the error is a non-negative number.
+    pub fn new(base_error_mm: f64, seed: u64) -> Result<Self> {
+        if !(base_error_mm.is_finite() && base_error_mm >= 0.0) {
+            return Err(ExperimentError::Invalid(format!(
+                "base error {base_error_mm} mm: expected a non-negative number"
+            )));
+        }
+        Ok(Self {
+            base_error_mm,
+            seed,
+        })
+    }
+
+    /// The norm of the added translation, mm.
+    pub fn base_error_mm(&self) -> f64 {
+        self.base_error_mm
+    }
+
+    /// The seed of the directions.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The translation (m) added to `arm`'s base in `video`.
+    pub fn offset_m(&self, video: &str, arm: &str) -> Vector3<f64> {
+        direction(self.seed, &format!("{video}/{arm}")) * (self.base_error_mm * 1e-3)
+    }
+}
+
+impl RigAdjustment for BaseError {
+    fn adjust(&self, video: &str, rig: &mut Rig) -> kinseg_kinematics::Result<()> {
+        for (name, mount) in &mut rig.arms {
+            mount.pose = Translation3::from(self.offset_m(video, name)) * mount.pose;
+        }
+        Ok(())
+    }
+}
+
+/// The study's simulated masks: rendered again from each video's recording, rig and camera with the default
+/// rasteriser ([`RenderedSimulation::new`]), every PSM base moved by [`BaseError`].
+pub fn noise_simulation(base_error_mm: f64, seed: u64) -> Result<RenderedSimulation> {
+    Ok(RenderedSimulation::new().with_adjustment(BaseError::new(base_error_mm, seed)?))
+}
+
+/// All of the video's masks of [`noise_simulation`] at once, one per frame in frame order (frame i = time step
+/// i): for checks and figures; an experiment streams them per batch instead.
 pub fn perturbed_simulation(
     video: &Video,
     base_error_mm: f64,
     seed: u64,
 ) -> Result<Vec<GrayImage>> {
-    if !(base_error_mm.is_finite() && base_error_mm >= 0.0) {
-        return Err(ExperimentError::Invalid(format!(
-            "base error {base_error_mm} mm: expected a non-negative number"
-        )));
-    }
-    let missing = |what: &str| {
-        ExperimentError::Invalid(format!(
-            "video {}: the kinematic-noise study needs its {what} (none in the manifest)",
-            video.name
-        ))
-    };
-    let files = video
-        .kinematics
-        .as_ref()
-        .ok_or_else(|| missing("kinematics files"))?;
-    let layout = files.parsed_layout()?;
-    let mut rig = match &video.rig {
-        Some(p) => Rig::from_file(p)?,
-        None => Rig::default(),
-    };
-    let camera = match &video.camera {
-        Some(p) => Camera::from_file(p)?,
-        None => return Err(missing("camera file")),
-    };
-    if (camera.width_px, camera.height_px) != video.frame_size {
-        return Err(ExperimentError::Invalid(format!(
-            "video {}: camera {}×{} but frames {}×{}",
-            video.name, camera.width_px, camera.height_px, video.frame_size.0, video.frame_size.1
-        )));
-    }
-    let psm = Psm::large_needle_driver();
-    let mut arms = Vec::new();
-    for (name, path) in files.psms() {
-        let t = read_trajectory(path, ArmKind::Psm, layout)?;
-        if t.num_steps() != video.frames.len() {
-            return Err(ExperimentError::Invalid(format!(
-                "{}: {} time steps for {} frames of video {}",
-                path.display(),
-                t.num_steps(),
-                video.frames.len(),
-                video.name
-            )));
-        }
-        arms.push((name, t));
-    }
-    if arms.is_empty() {
-        return Err(missing("PSM recordings"));
-    }
-    let ecm = match &files.ecm {
-        Some(p) => Some(read_trajectory(p, ArmKind::Ecm, layout)?),
-        None => None,
-    };
-    for (name, _) in &arms {
-        let Some(mount) = rig.arms.get_mut(*name) else {
-            return Err(ExperimentError::Invalid(format!(
-                "video {}: the rig does not place {name}",
-                video.name
-            )));
-        };
-        let d = direction(seed, &format!("{}/{name}", video.name)) * (base_error_mm * 1e-3);
-        mount.pose = Translation3::from(d) * mount.pose;
-    }
-    let builder = SceneBuilder::new(rig, psm, Arc::new(ToolModel::large_needle_driver()));
-    let mut raster = Rasteriser::new(RasterOptions::default())?;
-    let mut scene = Scene::default();
-    let mut out = Vec::with_capacity(video.frames.len());
-    for step in 0..video.frames.len() {
-        let qs: Vec<(&str, &[f64])> = arms
-            .iter()
-            .map(|(n, t)| (*n, t.step(step).unwrap_or_default()))
-            .collect();
-        let ecm_q = ecm
-            .as_ref()
-            .and_then(|t| t.step(step))
-            .and_then(|q| <[f64; 4]>::try_from(q).ok());
-        builder.build_into(&qs, ecm_q.as_ref(), &mut scene)?;
-        let mut mask = GrayImage::new(camera.width_px, camera.height_px);
-        raster.render(&scene, &camera, &mut RenderTarget::mask_only(&mut mask))?;
-        out.push(mask);
-    }
+    let source = noise_simulation(base_error_mm, seed)?;
+    let mut masks = source.for_video(video)?;
+    let mut out = Vec::with_capacity(masks.num_frames());
+    masks.masks_into(0..masks.num_frames(), &mut out)?;
     Ok(out)
 }
+
+/// The simulated masks of a noise level (mm of added base error): a [`SimMaskSource`] per level.
+pub type SimsAtLevel<'a> = dyn Fn(f64) -> Result<Box<dyn SimMaskSource>> + 'a;
 
 /// One cell of the study: a method's overall score at one level and condition.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -150,6 +126,101 @@ pub struct NoiseStudy {
 }
 
 impl NoiseStudy {
+    /// Runs the study of `metric` (one of `exp`'s metrics, e.g. "iou"): every method of `exp` that reads
+    /// simulated masks is tested again on `videos` (of the dataset at `dataset_root`) with the masks of
+    /// `sims_at(level)` at every level of `levels_mm`; the others keep their scores of `base` (the experiment's
+    /// own reports of the same videos, whose `metric` report is the level-0 row: its masks are the recorded
+    /// ones). `exp`'s methods and that metric are lent to the study and given back in their order, also on error.
+    #[allow(clippy::too_many_arguments)] // the study's inputs, each named at the call
+    pub fn run<P: StageProgress + ?Sized>(
+        exp: &mut Experiment,
+        metric: &str,
+        base: &[Report],
+        dataset_root: &Path,
+        videos: &[&Video],
+        levels_mm: &[f64],
+        sims_at: &SimsAtLevel<'_>,
+        progress: &mut P,
+    ) -> Result<Self> {
+        let internal = |what: &str| ExperimentError::Invalid(format!("internal: {what}"));
+        let iou = base
+            .iter()
+            .find(|r| r.metric() == metric)
+            .ok_or_else(|| internal(&format!("the {metric} report is missing")))?;
+        let metric_at = exp
+            .metrics
+            .iter()
+            .position(|m| m.name() == metric)
+            .ok_or_else(|| {
+                ExperimentError::Invalid(format!("the experiment has no metric {metric:?}"))
+            })?;
+        let all = std::mem::take(&mut exp.methods);
+        let (with_sim, without): (Vec<_>, Vec<_>) =
+            all.into_iter().partition(|m| m.needs_sim_mask());
+        let sim_names: Vec<String> = with_sim.iter().map(|m| m.name().to_string()).collect();
+        let names: Vec<String> = iou.method_names().iter().map(|s| s.to_string()).collect();
+        let mut sub = Experiment {
+            methods: with_sim,
+            metrics: vec![exp.metrics.remove(metric_at)],
+            smoke: exp.smoke,
+            threshold: exp.threshold,
+            batch: exp.batch,
+            reference: None,
+            overlays: false,
+        };
+        let mut reports: Vec<(f64, Report)> = Vec::new();
+        let result = (|| -> Result<()> {
+            for &level in levels_mm {
+                if level == 0.0 || sub.methods.is_empty() {
+                    reports.push((level, iou.clone()));
+                    continue;
+                }
+                let n: usize = videos.iter().map(|v| v.frames.len()).sum();
+                progress.stage_start(&format!("noise {level} mm"), n as u64);
+                let sims = sims_at(level)?;
+                let out = {
+                    let p: &P = &*progress;
+                    sub.run(dataset_root, videos, sims.as_ref(), &|k| p.stage_advance(k))?
+                };
+                progress.stage_end();
+                let r = out
+                    .report(metric)
+                    .ok_or_else(|| internal(&format!("the noise run has no {metric} report")))?;
+                if r.frames() != iou.frames() {
+                    return Err(internal("the noise run saw other frames than the main run"));
+                }
+                let mut merged = Report::new(metric, iou.frames().to_vec());
+                for name in &names {
+                    let scores = if sim_names.contains(name) {
+                        r.scores(name)
+                    } else {
+                        iou.scores(name)
+                    }
+                    .ok_or_else(|| internal(&format!("no scores of {name}")))?;
+                    merged.add_method(name.clone(), scores.to_vec())?;
+                }
+                reports.push((level, merged));
+            }
+            Ok(())
+        })();
+        // Give the methods back in their order.
+        let mut back = std::mem::take(&mut sub.methods);
+        back.extend(without);
+        back.sort_by_key(|m| {
+            names
+                .iter()
+                .position(|n| n == m.name())
+                .unwrap_or(usize::MAX)
+        });
+        exp.methods = back;
+        if let Some(m) = sub.metrics.pop() {
+            exp.metrics.insert(metric_at, m);
+        }
+        result?;
+        let refs: Vec<(f64, &Report)> = reports.iter().map(|(l, r)| (*l, r)).collect();
+        Self::from_reports(&refs)
+    }
+
     /// The study from one report per level (same methods and frames in each).
     pub fn from_reports(levels: &[(f64, &Report)]) -> Result<Self> {
         let Some((_, first)) = levels.first() else {
@@ -291,7 +362,129 @@ impl NoiseStudy {
 
 #[cfg(test)]
 mod tests {
+    use std::sync::Arc;
+
+    use kinseg_data::{generate, read_gray, Dataset, SynthConfig, SynthJob};
+    use kinseg_kinematics::readers::read_trajectory;
+    use kinseg_kinematics::{ArmKind, Psm};
+    use kinseg_render::{
+        Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder,
+        ToolModel,
+    };
+
     use super::*;
+
+    /// The study's masks as they were made before the masks became a pipeline stage (one function reading
+    /// the files, moving the bases, rendering the whole video), kept as the oracle of [`perturbed_simulation`].
+    fn perturbed_simulation_oracle(video: &Video, base_error_mm: f64, seed: u64) -> Vec<GrayImage> {
+        let files = video.kinematics.as_ref().unwrap();
+        let layout = files.parsed_layout().unwrap();
+        let mut rig = Rig::from_file(video.rig.as_ref().unwrap()).unwrap();
+        let camera = Camera::from_file(video.camera.as_ref().unwrap()).unwrap();
+        let mut arms = Vec::new();
+        for (name, path) in files.psms() {
+            arms.push((name, read_trajectory(path, ArmKind::Psm, layout).unwrap()));
+        }
+        let ecm = files
+            .ecm
+            .as_ref()
+            .map(|p| read_trajectory(p, ArmKind::Ecm, layout).unwrap());
+        for (name, _) in &arms {
+            let mount = rig.arms.get_mut(*name).unwrap();
+            let d = direction(seed, &format!("{}/{name}", video.name)) * (base_error_mm * 1e-3);
+            mount.pose = Translation3::from(d) * mount.pose;
+        }
+        let builder = SceneBuilder::new(
+            rig,
+            Psm::large_needle_driver(),
+            Arc::new(ToolModel::large_needle_driver()),
+        );
+        let mut raster = Rasteriser::new(RasterOptions::default()).unwrap();
+        let mut scene = Scene::default();
+        let mut out = Vec::new();
+        for step in 0..video.frames.len() {
+            let qs: Vec<(&str, &[f64])> = arms
+                .iter()
+                .map(|(n, t)| (*n, t.step(step).unwrap()))
+                .collect();
+            let ecm_q = ecm
+                .as_ref()
+                .and_then(|t| t.step(step))
+                .and_then(|q| <[f64; 4]>::try_from(q).ok());
+            builder.build_into(&qs, ecm_q.as_ref(), &mut scene).unwrap();
+            let mut mask = GrayImage::new(camera.width_px, camera.height_px);
+            raster
+                .render(&scene, &camera, &mut RenderTarget::mask_only(&mut mask))
+                .unwrap();
+            out.push(mask);
+        }
+        out
+    }
+
+    #[test]
+    fn the_study_source_matches_the_oracle_and_synth_at_every_level() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = SynthConfig {
+            videos: 3,
+            frames: 5,
+            width: 96,
+            height: 80,
+            seed: 4,
+            ..SynthConfig::default()
+        };
+        generate(dir.path(), &cfg, SynthJob::default(), &|| {}).unwrap();
+        let ds = Dataset::open(dir.path()).unwrap();
+        let video = &ds.videos[2];
+        let files: Vec<GrayImage> = video
+            .frames
+            .iter()
+            .map(|r| read_gray(r.simulation.as_ref().unwrap()).unwrap())
+            .collect();
+        assert!(files.iter().any(|m| m.iter().any(|&v| v != 0)));
+        assert_eq!(perturbed_simulation(video, 0.0, 5).unwrap(), files);
+        for level in [0.0, 3.0, 10.0] {
+            let new = perturbed_simulation(video, level, 5).unwrap();
+            assert_eq!(
+                new,
+                perturbed_simulation_oracle(video, level, 5),
+                "{level} mm"
+            );
+        }
+        assert_ne!(perturbed_simulation(video, 10.0, 5).unwrap(), files);
+        let err = perturbed_simulation(video, -1.0, 5)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("-1 mm"), "{err}");
+    }
+
+    #[test]
+    fn the_base_error_moves_each_base_by_its_norm() {
+        let e_mm = 4.0;
+        let adj = BaseError::new(e_mm, 11).unwrap();
+        let before = Rig::default();
+        let mut after = before.clone();
+        adj.adjust("video07", &mut after).unwrap();
+        for (name, m0) in &before.arms {
+            let m1 = &after.arms[name];
+            // By hand: the seeded unit direction scaled to 4 mm, added to the base's translation in its frame.
+            let d = direction(11, &format!("video07/{name}")) * 0.004;
+            assert_eq!(m1.pose.translation.vector, m0.pose.translation.vector + d);
+            assert_eq!(m1.pose.rotation, m0.pose.rotation);
+            assert_eq!(m1.frame, m0.frame);
+            let moved = (m1.pose.translation.vector - m0.pose.translation.vector).norm();
+            assert!((moved - 0.004).abs() < 1e-15, "{name}: {moved}");
+        }
+        // Another video, another direction; the same video at another level, the same direction.
+        assert_ne!(
+            adj.offset_m("video07", "PSM1"),
+            adj.offset_m("video08", "PSM1")
+        );
+        let half = BaseError::new(2.0, 11).unwrap();
+        assert_eq!(
+            half.offset_m("video07", "PSM2") * 2.0,
+            adj.offset_m("video07", "PSM2")
+        );
+    }
 
     #[test]
     fn directions_are_unit_seeded_and_spread() {

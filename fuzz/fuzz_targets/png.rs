@@ -1,4 +1,4 @@
-//! PNG inputs through the loaders that read frames, masks and backgrounds (kinseg-data, kinseg-groundtruth).
+//! PNG inputs through the loaders that read frames, masks and backgrounds (kinseg-data, kinseg-io).
 #![no_main]
 #[path = "common.rs"]
 mod common;
@@ -8,6 +8,7 @@ fuzz_target!(|data: &[u8]| {
     let path = common::scratch_file("image.png", data);
     let _ = kinseg_data::read_rgb(&path);
     let _ = kinseg_data::read_gray(&path);
-    let _ = kinseg_groundtruth::read_rgb(&path);
-    let _ = kinseg_groundtruth::read_gray(&path);
+    let _ = kinseg_io::read_rgb(&path);
+    let _ = kinseg_io::read_gray(&path);
+    let _ = kinseg_io::read_image(&path);
 });

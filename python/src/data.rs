@@ -125,9 +125,8 @@ pub fn synth<'py>(
         ..SynthConfig::default()
     };
     let job = SynthJob {
-        shard_index: 0,
-        num_shards: 1,
         skip_existing,
+        ..SynthJob::default()
     };
     let summaries = py.detach(|| generate(&out, &cfg, job, &|| ())).py()?;
     let list = PyList::empty(py);

@@ -240,8 +240,8 @@ pub fn read_gray<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyA
     into_array(py, img.into_raw(), &[h as usize, w as usize])
 }
 
-/// Writes ``uint8`` ``(H, W)`` (grey) or ``(H, W, 3)`` (RGB) as a PNG, atomically (``path.tmp``, then renamed)
-/// as every kinseg command does.
+/// Writes ``uint8`` ``(H, W)`` (grey) or ``(H, W, 3)`` (RGB) as a PNG, atomically (a unique temporary file in
+/// the same folder, then renamed) as every kinseg command does.
 #[pyfunction]
 pub fn write_png(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyResult<()> {
     let array = typed_array::<u8>(py, "image", image, "uint8", "(H, W) or (H, W, 3)")?;
@@ -254,15 +254,13 @@ pub fn write_png(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyR
             debug_assert!(st.single);
             let img = GrayImage::from_raw(*w as u32, *h as u32, px)
                 .ok_or_else(|| value_error("image: wrong buffer size"))?;
-            py.detach(|| kinseg_groundtruth::write_gray_atomic(&path, &img))
-                .py()
+            py.detach(|| kinseg_io::write_png(&path, &img)).py()
         }
         [h, w, 3] => {
             stack_of("image", &shape, 3)?;
             let img = RgbImage::from_raw(*w as u32, *h as u32, px)
                 .ok_or_else(|| value_error("image: wrong buffer size"))?;
-            py.detach(|| kinseg_groundtruth::write_rgb_atomic(&path, &img))
-                .py()
+            py.detach(|| kinseg_io::write_png(&path, &img)).py()
         }
         _ => Err(value_error(format!(
             "image: expected shape (H, W) or (H, W, 3), got shape {}",
@@ -506,18 +504,7 @@ impl PyPreprocess {
 #[pyfunction]
 pub fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyAny>> {
     use image::DynamicImage as D;
-    let img = py
-        .detach(|| -> Result<D, kinseg_data::DataError> {
-            let bytes = std::fs::read(&path).map_err(|source| kinseg_data::DataError::Read {
-                path: path.clone(),
-                source,
-            })?;
-            image::load_from_memory(&bytes).map_err(|e| kinseg_data::DataError::Decode {
-                path: path.clone(),
-                message: e.to_string(),
-            })
-        })
-        .py()?;
+    let img = py.detach(|| kinseg_io::read_image(&path)).py()?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let shape = |c: usize| if c == 1 { vec![h, w] } else { vec![h, w, c] };
     Ok(match img {

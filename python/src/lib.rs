@@ -8,6 +8,8 @@
 //! - wrong types and dtypes raise `TypeError`, wrong shapes and values `ValueError`, unreadable files `OSError`,
 //!   each message naming the argument and what was expected. Nothing panics on user input.
 
+#![warn(missing_docs)]
+
 mod arrays;
 mod data;
 mod errors;

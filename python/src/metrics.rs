@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use kinseg_metrics::{
-    evaluate_dirs, natural_cmp, wilcoxon as rust_wilcoxon, Confusion, Evaluation, FrameEval,
+    eval_metrics, evaluate_dirs, natural_cmp, wilcoxon as rust_wilcoxon, Confusion, Evaluation,
     Summary, Threshold, WilcoxonMethod,
 };
 use numpy::prelude::*;
@@ -254,30 +254,22 @@ pub fn eval<'py>(
         Pred::F32(a) => count_in_place(py, a, |s| probabilities(s).map(PredSlice::F32), count)?,
         Pred::F64(a) => count_in_place(py, a, |s| probabilities(s).map(PredSlice::F64), count)?,
     };
-    let mut frames: Vec<FrameEval> = counts
+    let mut frames: Vec<(String, String, Confusion)> = counts
         .into_iter()
         .zip(videos.into_iter().zip(names))
-        .map(|(c, (video, frame))| FrameEval {
-            video,
-            frame,
-            counts: c,
-            iou: c.iou(),
-            dice: c.dice(),
-        })
+        .map(|(c, (video, frame))| (video, frame, c))
         .collect();
-    frames.sort_by(|a, b| {
-        natural_cmp(&a.video, &b.video).then_with(|| natural_cmp(&a.frame, &b.frame))
-    });
+    frames.sort_by(|a, b| natural_cmp(&a.0, &b.0).then_with(|| natural_cmp(&a.1, &b.1)));
     if let Some(pair) = frames
         .windows(2)
-        .find(|w| w[0].video == w[1].video && w[0].frame == w[1].frame)
+        .find(|w| w[0].0 == w[1].0 && w[0].1 == w[1].1)
     {
         return Err(value_error(format!(
             "frames: frame {:?} of video {:?} appears more than once",
-            pair[0].frame, pair[0].video
+            pair[0].1, pair[0].0
         )));
     }
-    let evaluation = Evaluation { threshold, frames };
+    let evaluation = Evaluation::from_counts(threshold, &eval_metrics(), frames).py()?;
     json_to_py(py, &evaluation.to_json().py()?)
 }
 
@@ -293,7 +285,7 @@ pub fn eval_dirs<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let threshold = Threshold::new(threshold).py_for("threshold")?;
     let evaluation = py
-        .detach(|| evaluate_dirs(&pred_dir, &gt_dir, threshold))
+        .detach(|| evaluate_dirs(&pred_dir, &gt_dir, threshold, &eval_metrics()))
         .py()?;
     json_to_py(py, &evaluation.to_json().py()?)
 }

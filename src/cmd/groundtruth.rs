@@ -6,8 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use kinseg_groundtruth::{
-    agreement_of_folders, masks_for_folder, png_files, FolderJob, GreenScreenParams,
-    DEFAULT_THRESHOLD,
+    agreement_of_folders, masks_for_folder, FolderJob, GreenScreenParams, DEFAULT_THRESHOLD,
 };
 use kinseg_metrics::Summary;
 
@@ -56,10 +55,11 @@ pub fn run(args: &GroundTruthArgs) -> anyhow::Result<()> {
     let shard = args.shard.resolve()?;
     let job = FolderJob {
         skip_existing: args.skip_existing,
-        shard_index: shard.index,
-        num_shards: shard.count,
+        shard,
     };
-    let total = shard.items(png_files(&args.frames)?.len()).count();
+    let total = shard
+        .items(kinseg_io::list_png(&args.frames)?.len())
+        .count();
     let bar = progress_bar(total as u64, "ground truth");
     let summary = masks_for_folder(
         &args.background,

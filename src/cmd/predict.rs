@@ -9,12 +9,12 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg::experiment::{predict_at_ground_truth, InputSize};
+use kinseg::experiment::predict_at_ground_truth;
 use kinseg_data::{
     add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, Split,
     DEFAULT_ALPHA,
 };
-use kinseg_groundtruth::write_gray_atomic;
+use kinseg_io::write_png;
 use kinseg_model::{load_checkpoint, ModelKind, Segmenter};
 
 use super::dataset_args::DatasetArgs;
@@ -72,6 +72,8 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     }
     let (net, meta) = load_checkpoint(&args.checkpoint, expect)
         .with_context(|| format!("{}: cannot load the checkpoint", args.checkpoint.display()))?;
+    // The network sees its frames at the size it was trained at (the checkpoint's).
+    let net = net.with_input_size(meta.input_height as u32, meta.input_width as u32)?;
     let opened = args.dataset.open(&args.data)?;
     if meta.model.needs_sim_mask() {
         opened.require_sim_masks(&[meta.model.as_str()])?;
@@ -88,10 +90,6 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     // This shard's frames: item k of the split's frames in manifest order (videos, then frames, both sorted),
     // less those already written when asked to skip them.
     let shard = args.shard.resolve()?;
-    let input = InputSize::Resized {
-        height: meta.input_height as u32,
-        width: meta.input_width as u32,
-    };
     let mut mine: Vec<(&kinseg_data::Video, Vec<&FrameRecord>)> = Vec::new();
     let mut k = 0usize;
     for video in &videos {
@@ -108,7 +106,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                         .join(format!("{}.png", rec.name))
                         .is_file()
                 });
-            if shard.owns(k) && !done {
+            if shard.contains(k) && !done {
                 recs.push(rec);
             }
             k += 1;
@@ -167,14 +165,14 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                 );
             }
             let sims_ref = net.needs_sim_mask().then_some(sims.as_slice());
-            let probs = predict_at_ground_truth(&net, input, &frames, sims_ref, gt_size)?;
+            let probs = predict_at_ground_truth(&net, &frames, sims_ref, gt_size)?;
             for ((rec, full), gt) in chunk.iter().zip(&probs).zip(&gts) {
-                write_gray_atomic(&dir.join(format!("{}.png", rec.name)), full)?;
+                write_png(&dir.join(format!("{}.png", rec.name)), full)?;
                 if let (Some(g), Some(gt)) = (&args.gt_out, gt) {
                     let gdir = g.join(&video.name);
                     std::fs::create_dir_all(&gdir)
                         .with_context(|| format!("{}: cannot create", gdir.display()))?;
-                    write_gray_atomic(&gdir.join(format!("{}.png", rec.name)), gt)?;
+                    write_png(&gdir.join(format!("{}.png", rec.name)), gt)?;
                 }
                 bar.inc(1);
             }

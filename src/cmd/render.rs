@@ -1,7 +1,7 @@
 //! `kinseg render`: simulated tool masks from recorded kinematics.
 //!
 //! One PNG per time step, named by zero-padded index (`000.png`, `001.png`, …, at least 3 digits, more when there
-//! are more than 1000 steps), each written atomically (`NNN.png.tmp`, then renamed). With `--parts` the EndoVis
+//! are more than 1000 steps), each written atomically (`kinseg_io::write_png`). With `--parts` the EndoVis
 //! part labels (10 shaft, 20 wrist, 30 jaws) go to `parts/NNN.png`; with `--depth` the depth along the optical
 //! axis goes to `depth/NNN.png` as 16-bit PNG in units of 0.1 mm (value · 1e-4 = metres, 0 = no tool).
 //!
@@ -18,13 +18,14 @@ use anyhow::{bail, Context};
 use super::scene_args::{arm_list, SceneFileArgs};
 use super::shard::ShardArgs;
 use clap::Args;
-use image::{ImageBuffer, ImageFormat, Luma};
+use image::{ImageBuffer, Luma};
+use kinseg_data::KinematicsFiles;
 use kinseg_kinematics::readers::bag::{read_recording, BagOptions};
 use kinseg_kinematics::readers::matrix::Layout;
-use kinseg_kinematics::readers::read_trajectory;
-use kinseg_kinematics::{ArmKind, JointTrajectory};
+use kinseg_kinematics::{ArmKind, KinematicSource, Recording};
 use kinseg_render::{
-    render_steps_par, Outputs, RasterOptions, RenderError, RenderedFrame, SceneBuilder, StereoView,
+    psm_arms, render_steps_par, Outputs, RasterOptions, Rasteriser, RenderError, RenderedFrame,
+    SceneBuilder, StereoView, ECM_ARM,
 };
 
 /// Arguments of `kinseg render`.
@@ -88,7 +89,11 @@ pub struct RenderArgs {
 
 /// Runs `kinseg render`.
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
-    let layout: Option<Layout> = args.layout.as_deref().map(str::parse).transpose()?;
+    // A bad --layout fails before any file is read.
+    args.layout
+        .as_deref()
+        .map(str::parse::<Layout>)
+        .transpose()?;
     let view: StereoView = args.view.parse()?;
     let camera = args.scene.camera(view)?.unwrap_or_default();
     let rig = args.scene.rig()?;
@@ -100,59 +105,37 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     };
     options.validate()?;
 
-    // Recordings, checked before anything is rendered.
-    let (arms, ecm) = match &args.bag {
-        Some(bag) => bag_arms(args, bag)?,
-        None => {
-            let mut arms: Vec<(String, JointTrajectory)> = Vec::new();
-            for (name, path) in [("PSM1", &args.psm1), ("PSM2", &args.psm2)] {
-                if let Some(path) = path {
-                    arms.push((
-                        name.to_string(),
-                        read_trajectory(path, ArmKind::Psm, layout)?,
-                    ));
-                }
-            }
-            let ecm = args
-                .ecm
-                .as_ref()
-                .map(|path| read_trajectory(path, ArmKind::Ecm, layout))
-                .transpose()?;
-            (arms, ecm)
+    // Recordings (the PSMs by name, the ECM as `ECM`), checked before anything is rendered.
+    let recording = match &args.bag {
+        Some(bag) => bag_recording(args, bag)?,
+        None => KinematicsFiles {
+            psm1: args.psm1.clone(),
+            psm2: args.psm2.clone(),
+            psm3: None,
+            ecm: args.ecm.clone(),
+            layout: args.layout.clone(),
         }
+        .read_recording()?,
     };
-    if arms.is_empty() {
+    let arms = psm_arms(&recording);
+    let Some(first) = arms.first().and_then(|a| recording.arm(a)) else {
         bail!("nothing to render: give --psm1 and/or --psm2 with a joint recording, or --bag");
+    };
+    for name in &arms {
+        if let Some(t) = recording.arm(name) {
+            t.check_psm(&*arm, args.allow_out_of_limits)?;
+        }
     }
-    for (_, t) in &arms {
-        t.check_psm(&*arm, args.allow_out_of_limits)?;
-    }
-    if let Some(t) = &ecm {
+    if let Some(t) = recording.arm(ECM_ARM) {
         t.check_chain(rig.ecm_chain(), args.allow_out_of_limits)?;
     }
-    let num_steps = arms[0].1.num_steps();
-    for t in arms.iter().map(|(_, t)| t).chain(ecm.as_ref()) {
-        if t.num_steps() != num_steps {
-            bail!(
-                "the recordings have different lengths: {}",
-                arms.iter()
-                    .map(|(n, t)| format!("{n} {} ({} steps)", t.source, t.num_steps()))
-                    .chain(ecm.iter().map(|t| format!(
-                        "ECM {} ({} steps)",
-                        t.source,
-                        t.num_steps()
-                    )))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
-    }
+    let num_steps = recording.num_steps();
     if num_steps == 0 {
-        bail!("{}: no time steps to render", arms[0].1.source);
+        bail!("{}: no time steps to render", first.source);
     }
     let builder = SceneBuilder::with_arm(rig, arm, model).with_view(&camera, view)?;
     builder
-        .check_arms(arms.iter().map(|(n, _)| n.as_str()))
+        .check_arms(arms.iter().map(String::as_str))
         .with_context(|| match &args.scene.rig {
             Some(p) => format!("{}: the rig does not place every recorded arm", p.display()),
             None => "the default rig does not place every recorded arm".to_string(),
@@ -188,23 +171,13 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         })
         .collect();
     let bar = crate::cmd::progress::progress_bar(steps.len() as u64, "render");
+    let arm_names: Vec<&str> = arms.iter().map(String::as_str).collect();
     render_steps_par(
-        &options,
+        || Rasteriser::new(options),
         &camera,
         outputs,
         steps.len(),
-        |k, scene| {
-            let step = steps[k];
-            let qs: Vec<(&str, &[f64])> = arms
-                .iter()
-                .map(|(name, t)| (name.as_str(), t.step(step).unwrap_or_default()))
-                .collect();
-            let ecm_q = ecm
-                .as_ref()
-                .and_then(|t| t.step(step))
-                .and_then(|q| <[f64; 4]>::try_from(q).ok());
-            builder.build_into(&qs, ecm_q.as_ref(), scene)
-        },
+        |k, scene| builder.build_step_into(&recording, steps[k], &arm_names, scene),
         |k, frame| {
             let name = format!("{:0digits$}.png", steps[k]);
             write_frame(
@@ -228,11 +201,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Named PSM recordings and the ECM's, all of one length.
-type Recordings = (Vec<(String, JointTrajectory)>, Option<JointTrajectory>);
-
-/// The PSMs and the ECM of `--bag`, on one time grid.
-fn bag_arms(args: &RenderArgs, bag: &Path) -> anyhow::Result<Recordings> {
+/// The PSMs (by name) and the ECM (as `ECM`) of `--bag`, on one time grid.
+fn bag_recording(args: &RenderArgs, bag: &Path) -> anyhow::Result<Recording> {
     let period_s = match args.period_ms {
         Some(ms) if ms.is_finite() && ms > 0.0 => Some(ms * 1e-3),
         Some(ms) => bail!("--period-ms {ms}: expected a positive number of milliseconds"),
@@ -243,20 +213,23 @@ fn bag_arms(args: &RenderArgs, bag: &Path) -> anyhow::Result<Recordings> {
         period_s,
         use_record_time: args.use_record_time,
     };
-    let recording = read_recording(bag, &options)?;
-    let mut psms = Vec::new();
-    let mut ecm = None;
-    for (name, t) in recording.arms() {
+    let read = read_recording(bag, &options)?;
+    let mut recording = Recording::new();
+    let mut has_ecm = false;
+    for (name, t) in read.arms() {
         match t.kind {
-            ArmKind::Psm => psms.push((name.to_string(), t.clone())),
-            ArmKind::Ecm if ecm.is_none() => ecm = Some(t.clone()),
+            ArmKind::Psm => recording.insert(name, t.clone())?,
+            ArmKind::Ecm if !has_ecm => {
+                has_ecm = true;
+                recording.insert(ECM_ARM, t.clone())?;
+            }
             ArmKind::Ecm => bail!(
                 "{}: holds several ECMs; choose one with --bag-arms",
                 bag.display()
             ),
         }
     }
-    Ok((psms, ecm))
+    Ok(recording)
 }
 
 fn write_frame(
@@ -265,9 +238,9 @@ fn write_frame(
     parts: &Path,
     depth: &Path,
 ) -> Result<(), RenderError> {
-    write_png_atomic(mask, |buf| frame.mask.write_to(buf, ImageFormat::Png))?;
+    kinseg_io::write_png(mask, &frame.mask).map_err(render_error)?;
     if let Some(labels) = &frame.labels {
-        write_png_atomic(parts, |buf| labels.write_to(buf, ImageFormat::Png))?;
+        kinseg_io::write_png(parts, labels).map_err(render_error)?;
     }
     if let Some(d) = &frame.depth_m {
         let units: ImageBuffer<Luma<u16>, Vec<u16>> =
@@ -277,31 +250,19 @@ fn write_frame(
                     .round()
                     .clamp(0.0, 65535.0) as u16])
             });
-        write_png_atomic(depth, |buf| units.write_to(buf, ImageFormat::Png))?;
+        kinseg_io::write_png(depth, &units).map_err(render_error)?;
     }
     Ok(())
 }
 
-/// Encodes in memory, writes `path.tmp`, renames it to `path`: a file that exists is complete.
-fn write_png_atomic(
-    path: &Path,
-    encode: impl FnOnce(&mut std::io::Cursor<Vec<u8>>) -> image::ImageResult<()>,
-) -> Result<(), RenderError> {
-    let io_err = |path: &Path, source: std::io::Error| RenderError::Write {
-        path: path.to_path_buf(),
-        source,
+/// A failed PNG write as the renderer's error (the frame callback's type), naming the file.
+fn render_error(e: kinseg_io::IoError) -> RenderError {
+    let path = e.path().to_path_buf();
+    let source = match e {
+        kinseg_io::IoError::Read { source, .. } | kinseg_io::IoError::Write { source, .. } => {
+            source
+        }
+        other => std::io::Error::other(other.to_string()),
     };
-    let mut buf = std::io::Cursor::new(Vec::new());
-    encode(&mut buf).map_err(|e| io_err(path, std::io::Error::other(e)))?;
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    if let Err(e) = std::fs::write(&tmp, buf.get_ref()) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io_err(&tmp, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io_err(path, e)
-    })
+    RenderError::Write { path, source }
 }

@@ -5,7 +5,7 @@
 //! (`SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN` of `SLURM_ARRAY_TASK_COUNT`) or Kubernetes indexed jobs
 //! (`JOB_COMPLETION_INDEX`, with `--num-shards`). Outside both: one shard, everything.
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 
 /// The sharding options every batch command takes.
@@ -19,26 +19,7 @@ pub struct ShardArgs {
     pub num_shards: Option<usize>,
 }
 
-/// A resolved shard.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// 0-based index.
-    pub index: usize,
-    /// Number of shards (≥ 1).
-    pub count: usize,
-}
-
-impl Shard {
-    /// Whether item `k` of the sorted list is this shard's.
-    pub fn owns(&self, k: usize) -> bool {
-        k % self.count == self.index
-    }
-
-    /// The indices `0..n` this shard owns.
-    pub fn items(&self, n: usize) -> impl Iterator<Item = usize> + '_ {
-        (0..n).filter(|&k| self.owns(k))
-    }
-}
+pub use kinseg_io::Shard;
 
 fn env_usize(name: &str, get: &dyn Fn(&str) -> Option<String>) -> anyhow::Result<Option<usize>> {
     match get(name) {
@@ -76,13 +57,7 @@ impl ShardArgs {
             (None, _, Some(i)) => i,
             _ => 0,
         };
-        if count == 0 {
-            bail!("--num-shards 0: expected at least 1");
-        }
-        if index >= count {
-            bail!("shard index {index} is out of range for {count} shard(s) (indices are 0-based)");
-        }
-        Ok(Shard { index, count })
+        Ok(Shard::new(index, count)?)
     }
 }
 

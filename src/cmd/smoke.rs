@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 use kinseg_data::{add_smoke, frame_seed, DEFAULT_ALPHA};
-use kinseg_groundtruth::{png_files, read_rgb, write_rgb_atomic};
+use kinseg_io::{list_png, read_rgb, write_png};
 use rayon::prelude::*;
 
 use super::progress::progress_bar;
@@ -40,7 +40,7 @@ pub fn run(args: &SmokeArgs) -> anyhow::Result<()> {
     if !(0.0..=1.0).contains(&args.alpha) {
         bail!("--alpha {}: expected a value in [0, 1]", args.alpha);
     }
-    let all = png_files(&args.input)?;
+    let all = list_png(&args.input)?;
     if all.is_empty() {
         bail!("{}: no PNG frames found", args.input.display());
     }
@@ -48,7 +48,7 @@ pub fn run(args: &SmokeArgs) -> anyhow::Result<()> {
     let frames: Vec<_> = all
         .into_iter()
         .enumerate()
-        .filter(|(k, _)| shard.owns(*k))
+        .filter(|(k, _)| shard.contains(*k))
         .map(|(_, p)| p)
         .collect();
     if args.input.canonicalize().ok() == args.out.canonicalize().ok() {
@@ -76,7 +76,7 @@ pub fn run(args: &SmokeArgs) -> anyhow::Result<()> {
                     .map_err(anyhow::Error::from)
                     .and_then(|mut frame| {
                         add_smoke(&mut frame, frame_seed(args.seed, &name), args.alpha)?;
-                        write_rgb_atomic(&out, &frame)?;
+                        write_png(&out, &frame)?;
                         Ok(())
                     })
             };

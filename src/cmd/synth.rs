@@ -92,8 +92,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     };
     let shard = args.shard.resolve()?;
     let job = SynthJob {
-        shard_index: shard.index,
-        num_shards: shard.count,
+        shard,
         skip_existing: args.skip_existing,
     };
     let start = Instant::now();

@@ -5,11 +5,11 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use common::{kinseg, s};
+use crate::common::{kinseg, s};
 use kinseg_kinematics::Psm;
 use serde_json::Value;
 

@@ -10,9 +10,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, kinseg_env, s, synth_args, synth_dataset, write};
+use crate::common::{kinseg, kinseg_env, s, synth_args, synth_dataset, write};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -1063,6 +1061,37 @@ fn dataset_and_checkpoint(i: &Inputs) -> (PathBuf, PathBuf) {
     (data, run.join("best.safetensors"))
 }
 
+/// `checkpoint` (a safetensors file) with the header's `__metadata__["kinseg.meta"]` replaced by `edit(meta)`
+/// (`None`: no metadata at all, as checkpoints were written before), the tensors' bytes unchanged.
+fn with_header_meta(checkpoint: &[u8], edit: impl FnOnce(&str) -> Option<String>) -> Vec<u8> {
+    let n = u64::from_le_bytes(checkpoint[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(&checkpoint[8..8 + n]).unwrap();
+    let meta = header
+        .get("__metadata__")
+        .and_then(|m| m.get("kinseg.meta"))
+        .and_then(|m| m.as_str())
+        .expect("the checkpoint has header metadata")
+        .to_string();
+    match edit(&meta) {
+        Some(m) => {
+            assert_ne!(m, meta, "the edit changed nothing");
+            header.insert(
+                "__metadata__".into(),
+                serde_json::json!({ "kinseg.meta": m }),
+            );
+        }
+        None => {
+            header.remove("__metadata__");
+        }
+    }
+    let text = serde_json::to_vec(&header).unwrap();
+    let mut out = (text.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&checkpoint[8 + n..]);
+    out
+}
+
 #[test]
 fn model_commands_refuse_bad_input() {
     let i = Inputs::new();
@@ -1075,30 +1104,42 @@ fn model_commands_refuse_bad_input() {
     let one_channel = i.p("one_channel.safetensors");
     safetensors_file(&one_channel, "input", &[1, 1, 4, 4]);
     let one_channel = s(&one_channel);
-    // Checkpoint variants: garbage weights, missing sidecar, truncated weights, another width's sidecar.
+    // Checkpoint variants: garbage weights, an old checkpoint without its sidecar, truncated weights, another
+    // width or NaN in the header's metadata.
     let garbage_ck = d.join("garbage_ck");
     std::fs::create_dir_all(&garbage_ck).unwrap();
     std::fs::copy(&i.garbage, garbage_ck.join("best.safetensors")).unwrap();
     std::fs::copy(best.with_extension("json"), garbage_ck.join("best.json")).unwrap();
+    // The metadata lives in the safetensors header (`__metadata__["kinseg.meta"]`): variants edit it there.
+    let bytes = std::fs::read(&best).unwrap();
     let no_sidecar = d.join("no_sidecar");
     std::fs::create_dir_all(&no_sidecar).unwrap();
-    std::fs::copy(&best, no_sidecar.join("best.safetensors")).unwrap();
+    // A checkpoint from before the header metadata (none in it) whose sidecar is missing.
+    std::fs::write(
+        no_sidecar.join("best.safetensors"),
+        with_header_meta(&bytes, |_| None),
+    )
+    .unwrap();
     let cut = d.join("cut");
     std::fs::create_dir_all(&cut).unwrap();
-    let bytes = std::fs::read(&best).unwrap();
     std::fs::write(cut.join("best.safetensors"), &bytes[..bytes.len() / 2]).unwrap();
     std::fs::copy(best.with_extension("json"), cut.join("best.json")).unwrap();
     let wide = d.join("wide");
     std::fs::create_dir_all(&wide).unwrap();
-    std::fs::copy(&best, wide.join("best.safetensors")).unwrap();
-    let side = std::fs::read_to_string(best.with_extension("json")).unwrap();
-    std::fs::write(wide.join("best.json"), side.replace("0.125", "0.25")).unwrap();
+    std::fs::write(
+        wide.join("best.safetensors"),
+        with_header_meta(&bytes, |m| {
+            Some(m.replace("\"width\":0.125", "\"width\":0.25"))
+        }),
+    )
+    .unwrap();
     let nan_side = d.join("nan_side");
     std::fs::create_dir_all(&nan_side).unwrap();
-    std::fs::copy(&best, nan_side.join("best.safetensors")).unwrap();
     std::fs::write(
-        nan_side.join("best.json"),
-        side.replace("\"width\": 0.125", "\"width\": NaN"),
+        nan_side.join("best.safetensors"),
+        with_header_meta(&bytes, |m| {
+            Some(m.replace("\"width\":0.125", "\"width\":NaN"))
+        }),
     )
     .unwrap();
     // A manifest that names a frame folder that is not there.
@@ -1273,7 +1314,7 @@ fn model_commands_refuse_bad_input() {
             "missing file",
             Path::new(&missing),
             &[],
-            &["no_such.json", "no such file"],
+            &["no_such.safetensors", "no such file"],
         ),
         pr(
             "wrong format",
@@ -1303,10 +1344,10 @@ fn model_commands_refuse_bad_input() {
             &["wide/best.safetensors", "shape"],
         ),
         pr(
-            "NaN (sidecar)",
+            "NaN (header metadata)",
             &nan_side.join("best.safetensors"),
             &[],
-            &["nan_side/best.json"],
+            &["nan_side/best.safetensors"],
         ),
         pr(
             "conflicting options (model)",

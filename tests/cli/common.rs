@@ -1,7 +1,5 @@
-//! Helpers shared by the binary's integration tests (each `tests/cli_*.rs` is its own test binary and uses a
-//! subset, hence `dead_code` is allowed).
-
-#![allow(dead_code)]
+//! Helpers shared by the binary's integration tests: running `kinseg` as a child process (with the scheduler's
+//! shard variables removed), paths as arguments, small input files and synthetic datasets.
 
 use std::path::Path;
 use std::process::Command;

@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, s};
+use crate::common::{kinseg, s};
 use kinseg_data::{read_gray, Dataset, Split};
 use serde_json::Value;
 

@@ -68,6 +68,12 @@ fn json_schema_is_exact_and_values_are_right() {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("3 frames in 2 videos"), "{stdout}");
+    // Overall medians: IoU of [1, 1/3, 1] and Dice of [1, 1/2, 1] are both 1; IQRs 1 − (1 + 1/3) / 2 and
+    // 1 − (1 + 1/2) / 2.
+    assert!(
+        stdout.contains("iou median 100.00 % (IQR 33.33 %), dice median 100.00 % (IQR 25.00 %)"),
+        "{stdout}"
+    );
 
     let text = std::fs::read_to_string(&json_path).unwrap();
     let v: Value = serde_json::from_str(&text).unwrap();
@@ -132,7 +138,9 @@ fn json_schema_is_exact_and_values_are_right() {
     assert_eq!(v["overall"]["dice"]["q1"], 0.75);
 
     let md = std::fs::read_to_string(&md_path).unwrap();
-    assert!(md.contains("### IoU (%): all frames"), "{md}");
+    // Headings spell the metrics as `kinseg compare`'s report does.
+    assert!(md.contains("### iou (%): all frames"), "{md}");
+    assert!(md.contains("### dice (%): all frames"), "{md}");
     assert!(md.contains("| video_a | 2 | 66.67 / 33.33 |"), "{md}");
     assert!(md.contains("| overall | 3 | 100.00 / 33.33 |"), "{md}");
     // No temporary files left next to the outputs.
@@ -203,4 +211,58 @@ fn bad_threshold_and_missing_folder_exit_2() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("nope"));
+}
+
+#[test]
+fn metrics_are_chosen_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pred, gt) = (dir.path().join("pred"), dir.path().join("gt"));
+    // gt cols 0..4, pred cols 2..6 of an 8×2 image: tp 4, fp 4, fn 4 -> precision 1/2, recall 1/2.
+    save(&band(8, 2, 0, 4, 255), &gt.join("v/0.png"));
+    save(&band(8, 2, 2, 6, 255), &pred.join("v/0.png"));
+    let json_path = dir.path().join("eval.json");
+    let out = kinseg()
+        .args(["eval", "--pred"])
+        .arg(&pred)
+        .arg("--gt")
+        .arg(&gt)
+        .args(["--metrics", "recall,precision", "--json"])
+        .arg(&json_path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert_eq!(keys(&v["overall"]), set(&["recall", "precision"]));
+    assert_eq!(
+        keys(&v["per_frame"][0]),
+        set(&["video", "frame", "recall", "precision"])
+    );
+    assert_eq!(v["per_frame"][0]["recall"], 0.5);
+    assert_eq!(v["per_frame"][0]["precision"], 0.5);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(": recall median 50.00 % (IQR 0.00 %), precision median 50.00 %"),
+        "{stdout}"
+    );
+
+    let out = kinseg()
+        .args(["eval", "--pred"])
+        .arg(&pred)
+        .arg("--gt")
+        .arg(&gt)
+        .args(["--metrics", "iou,IoU"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(
+            "unknown metric \"IoU\"; known metrics: iou, dice, precision, recall, boundary-f1"
+        ),
+        "{stderr}"
+    );
 }

@@ -2,9 +2,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, write};
+use crate::common::{kinseg, write};
 
 #[test]
 fn psm_pose_as_json() {

@@ -2,9 +2,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, s};
+use crate::common::{kinseg, s};
 
 use std::path::Path;
 

@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, write};
+use crate::common::{kinseg, write};
 
 use std::path::Path;
 

@@ -5,9 +5,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, s, synth_dataset};
+use crate::common::{kinseg, s, synth_dataset};
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::kinseg_env;
+use crate::common::kinseg_env;
 
 use std::collections::BTreeSet;
 use std::path::Path;

@@ -3,9 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, s, synth_args};
+use crate::common::{kinseg, s, synth_args};
 
 /// `kinseg render` on a synthetic video's own kinematics, rig and camera files (7×N matrices named by their
 /// layout, as the manifest does), into `out`, with `extra` options.

@@ -4,9 +4,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-use common::{kinseg, s, synth_dataset};
+use crate::common::{kinseg, s, synth_dataset};
 
 use std::path::Path;
 

@@ -367,9 +367,11 @@ pub fn open_endovis2018(
 /// Reads an EndoVis 2018 `labels.json` and returns the colours of its robotic instrument classes (names
 /// starting with `instrument-`).
 pub fn read_endovis2018_tool_colours(path: &Path) -> Result<Vec<[u8; 3]>, DataError> {
-    let text = std::fs::read_to_string(path).map_err(|source| DataError::Read {
-        path: path.to_path_buf(),
-        source,
+    let text = std::fs::read_to_string(path).map_err(|source| {
+        DataError::Io(kinseg_io::IoError::Read {
+            path: path.to_path_buf(),
+            source,
+        })
     })?;
     let parse = |message: String| DataError::Parse {
         location: path.display().to_string(),
@@ -454,15 +456,19 @@ struct VideoDir {
 }
 
 fn subdirs(dir: &Path) -> Result<Vec<(String, PathBuf)>, DataError> {
-    let rd = std::fs::read_dir(dir).map_err(|source| DataError::Read {
-        path: dir.to_path_buf(),
-        source,
+    let rd = std::fs::read_dir(dir).map_err(|source| {
+        DataError::Io(kinseg_io::IoError::Read {
+            path: dir.to_path_buf(),
+            source,
+        })
     })?;
     let mut out = Vec::new();
     for entry in rd {
-        let entry = entry.map_err(|source| DataError::Read {
-            path: dir.to_path_buf(),
-            source,
+        let entry = entry.map_err(|source| {
+            DataError::Io(kinseg_io::IoError::Read {
+                path: dir.to_path_buf(),
+                source,
+            })
         })?;
         let path = entry.path();
         if path.is_dir() {

@@ -5,32 +5,6 @@ use std::path::PathBuf;
 /// Everything that can go wrong reading, preparing or writing datasets.
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
-    /// A file or folder could not be read.
-    #[error("{}: cannot read", path.display())]
-    Read {
-        /// The path.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A file could not be written.
-    #[error("{}: cannot write", path.display())]
-    Write {
-        /// The path.
-        path: PathBuf,
-        /// The operating system's or encoder's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// An image does not decode.
-    #[error("{}: not a readable PNG image: {message}", path.display())]
-    Decode {
-        /// The file.
-        path: PathBuf,
-        /// The decoder's message.
-        message: String,
-    },
     /// A file's content is malformed.
     #[error("{location}: {message}")]
     Parse {
@@ -59,4 +33,7 @@ pub enum DataError {
     /// Ground truth could not be built.
     #[error(transparent)]
     GroundTruth(#[from] kinseg_groundtruth::GroundTruthError),
+    /// A file could not be listed, read, decoded or written (the error names it).
+    #[error(transparent)]
+    Io(#[from] kinseg_io::IoError),
 }

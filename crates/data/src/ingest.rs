@@ -305,10 +305,10 @@ pub fn ingest(
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(source) => {
-            return Err(DataError::Read {
+            return Err(DataError::Io(kinseg_io::IoError::Read {
                 path: out.to_path_buf(),
                 source,
-            })
+            }))
         }
     }
     // From here on `out` is missing or empty: whatever is in it on an error was written by this call.
@@ -528,8 +528,8 @@ fn ingest_into(
             &mut RenderTarget::mask_only(&mut r.mask),
         )?;
         let name = format!("{:04}.png", stamps.len());
-        kinseg_groundtruth::write_rgb_atomic(&frames_dir.join(&name), &frame)?;
-        kinseg_groundtruth::write_gray_atomic(&sim_dir.join(&name), &r.mask)?;
+        kinseg_io::write_png(&frames_dir.join(&name), &frame)?;
+        kinseg_io::write_png(&sim_dir.join(&name), &r.mask)?;
         for (dst, q) in rows.iter_mut().zip(qs) {
             dst.push(q);
         }

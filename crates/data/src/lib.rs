@@ -1,11 +1,15 @@
 //! kinseg-data: dataset layouts and manifests (kinseg's, EndoVis 2017 and 2018), preprocessing (crop, resize
 //! to 256×320), fBm smoke and the synthetic dVRK dataset generator (SPEC §4).
 
+#![warn(missing_docs)]
+
 pub mod endovis;
 pub mod error;
 pub mod ingest;
 pub mod manifest;
 pub mod preprocess;
+pub mod recording;
+pub mod sim_masks;
 pub mod smoke;
 pub mod synth;
 
@@ -14,11 +18,16 @@ pub use endovis::{
     ENDOVIS2018_TOOL_CLASSES,
 };
 pub use error::DataError;
+pub use kinseg_io::Shard;
 pub use manifest::{
     load_ground_truth, natural_cmp, read_gray, read_rgb, Dataset, FrameRecord, KinematicsFiles,
     LabelEncoding, Manifest, Split, Video, VideoEntry,
 };
 pub use preprocess::{Crop, Preprocess, DVRK_SD_CROP, ENDOVIS_CROP};
+pub use sim_masks::{
+    RecordedKinematics, RenderedSimulation, RendererFactory, SimMaskSource, SimMasks,
+    SimulationFiles, VideoKinematics,
+};
 pub use smoke::{
     add_smoke, blend_smoke, cubic_upsample_into, fbm_noise, frame_seed, DEFAULT_ALPHA,
 };

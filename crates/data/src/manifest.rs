@@ -247,9 +247,11 @@ impl Dataset {
         } else {
             path.to_path_buf()
         };
-        let text = std::fs::read_to_string(&manifest_path).map_err(|source| DataError::Read {
-            path: manifest_path.clone(),
-            source,
+        let text = std::fs::read_to_string(&manifest_path).map_err(|source| {
+            DataError::Io(kinseg_io::IoError::Read {
+                path: manifest_path.clone(),
+                source,
+            })
         })?;
         let manifest: Manifest = toml::from_str(&text).map_err(|e| DataError::Parse {
             location: match e.span() {
@@ -273,56 +275,21 @@ impl Dataset {
     }
 }
 
-/// Natural order: digit runs compare as numbers (`frame2` < `frame10`).
-pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
-    let (mut a, mut b) = (a.as_bytes(), b.as_bytes());
-    loop {
-        match (a.first(), b.first()) {
-            (None, None) => return std::cmp::Ordering::Equal,
-            (None, _) => return std::cmp::Ordering::Less,
-            (_, None) => return std::cmp::Ordering::Greater,
-            (Some(x), Some(y)) if x.is_ascii_digit() && y.is_ascii_digit() => {
-                let da = a.iter().take_while(|c| c.is_ascii_digit()).count();
-                let db = b.iter().take_while(|c| c.is_ascii_digit()).count();
-                let (na, nb) = (trim_zeros(&a[..da]), trim_zeros(&b[..db]));
-                let ord = na.len().cmp(&nb.len()).then(na.cmp(nb)).then(da.cmp(&db));
-                if ord != std::cmp::Ordering::Equal {
-                    return ord;
-                }
-                a = &a[da..];
-                b = &b[db..];
-            }
-            (Some(x), Some(y)) => {
-                if x != y {
-                    return x.cmp(y);
-                }
-                a = &a[1..];
-                b = &b[1..];
-            }
-        }
-    }
-}
+pub use kinseg_io::natural_cmp;
 
-fn trim_zeros(d: &[u8]) -> &[u8] {
-    let k = d.iter().take_while(|&&c| c == b'0').count();
-    &d[k.min(d.len().saturating_sub(1))..]
-}
-
-/// PNG files in `dir`, naturally sorted, as (stem, path).
+/// PNG files in `dir` ([`kinseg_io::list_png`]), as (stem, path) in natural order of the stems.
 pub(crate) fn pngs(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir)? {
-        let path = entry?.path();
-        if path.is_file()
-            && path
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("png"))
-        {
-            if let Some(stem) = path.file_stem() {
-                out.push((stem.to_string_lossy().into_owned(), path));
-            }
-        }
-    }
+    let files = kinseg_io::list_png(dir).map_err(|e| match e {
+        kinseg_io::IoError::Read { source, .. } => source,
+        other => std::io::Error::other(other.to_string()),
+    })?;
+    let mut out: Vec<(String, PathBuf)> = files
+        .into_iter()
+        .filter_map(|path| {
+            let stem = path.file_stem()?.to_string_lossy().into_owned();
+            Some((stem, path))
+        })
+        .collect();
     out.sort_by(|a, b| natural_cmp(&a.0, &b.0));
     Ok(out)
 }
@@ -601,23 +568,12 @@ fn tool_pixels(path: &Path, encoding: &LabelEncoding) -> Result<GrayImage, DataE
     })
 }
 
-/// Reads a PNG as 8-bit grey.
+/// Reads an image (PNG or JPEG, recognised from its content: [`kinseg_io::read_image`]) as 8-bit grey.
 pub fn read_gray(path: &Path) -> Result<GrayImage, DataError> {
-    Ok(decode(path)?.into_luma8())
+    Ok(kinseg_io::read_image(path)?.into_luma8())
 }
 
-/// Reads a PNG as 8-bit RGB.
+/// Reads an image (PNG or JPEG, recognised from its content: [`kinseg_io::read_image`]) as 8-bit RGB.
 pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
-    Ok(decode(path)?.into_rgb8())
-}
-
-fn decode(path: &Path) -> Result<image::DynamicImage, DataError> {
-    let bytes = std::fs::read(path).map_err(|source| DataError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    image::load_from_memory(&bytes).map_err(|e| DataError::Decode {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })
+    Ok(kinseg_io::read_image(path)?.into_rgb8())
 }

@@ -5,23 +5,6 @@ use std::path::PathBuf;
 /// Everything that can go wrong building or comparing ground truth.
 #[derive(Debug, thiserror::Error)]
 pub enum GroundTruthError {
-    /// A file or folder could not be read.
-    #[error("{}: cannot read", path.display())]
-    Read {
-        /// The path.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A file is not a decodable image.
-    #[error("{}: not a readable PNG image: {message}", path.display())]
-    Decode {
-        /// The file.
-        path: PathBuf,
-        /// The decoder's message.
-        message: String,
-    },
     /// An image's size differs from the reference's.
     #[error("{}: size {}×{} differs from {} ({}×{})", path.display(), got.0, got.1, reference.display(), expected.0, expected.1)]
     SizeMismatch {
@@ -89,6 +72,9 @@ pub enum GroundTruthError {
         /// The accepted range.
         expected: &'static str,
     },
+    /// A file could not be listed, read, decoded or written (the error names it).
+    #[error(transparent)]
+    Io(#[from] kinseg_io::IoError),
 }
 
 fn describe(only_a: &[PathBuf], only_b: &[PathBuf]) -> String {

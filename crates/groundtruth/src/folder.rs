@@ -3,7 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use image::{GrayImage, RgbImage};
+use image::GrayImage;
+use kinseg_io::{list_png, read_gray, read_rgb, write_png, Shard};
 use rayon::prelude::*;
 
 use crate::{mask_iou, GreenScreen, GreenScreenParams, GroundTruthError};
@@ -17,147 +18,14 @@ pub struct FolderSummary {
     pub skipped: usize,
 }
 
-/// The sorted PNG files directly inside `dir`.
-pub fn png_files(dir: &Path) -> Result<Vec<PathBuf>, GroundTruthError> {
-    let read = |source| GroundTruthError::Read {
-        path: dir.to_path_buf(),
-        source,
-    };
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(read)? {
-        let path = entry.map_err(read)?.path();
-        let is_png = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-        if is_png && path.is_file() {
-            files.push(path);
-        }
-    }
-    files.sort();
-    Ok(files)
-}
-
-fn decode(path: &Path) -> Result<image::DynamicImage, GroundTruthError> {
-    let bytes = std::fs::read(path).map_err(|source| GroundTruthError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|e| {
-        GroundTruthError::Decode {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        }
-    })
-}
-
-/// Reads an RGB PNG (grey and RGBA are converted).
-pub fn read_rgb(path: &Path) -> Result<RgbImage, GroundTruthError> {
-    Ok(decode(path)?.into_rgb8())
-}
-
-/// Reads a mask PNG as 8-bit grey.
-pub fn read_gray(path: &Path) -> Result<GrayImage, GroundTruthError> {
-    Ok(decode(path)?.into_luma8())
-}
-
-/// Writes a grey PNG atomically: a temporary file in the same folder, renamed over `path` once complete.
-pub fn write_gray_atomic(path: &Path, mask: &GrayImage) -> Result<(), GroundTruthError> {
-    write_png_atomic(
-        path,
-        mask.as_raw(),
-        mask.width(),
-        mask.height(),
-        image::ExtendedColorType::L8,
-    )
-}
-
-/// Writes bytes atomically: a temporary file in the same folder, renamed over `path` once complete.
-pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), GroundTruthError> {
-    use std::io::Write;
-    let werr = |source| GroundTruthError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".kinseg-").suffix(".tmp");
-    // Like any other output (rw for all, less the umask), not the temporary file's private 0600.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder.tempfile_in(dir).map_err(werr)?;
-    tmp.write_all(bytes).map_err(werr)?;
-    tmp.persist(path).map_err(|e| werr(e.error))?;
-    Ok(())
-}
-
-/// Writes an RGB PNG atomically.
-pub fn write_rgb_atomic(path: &Path, frame: &RgbImage) -> Result<(), GroundTruthError> {
-    write_png_atomic(
-        path,
-        frame.as_raw(),
-        frame.width(),
-        frame.height(),
-        image::ExtendedColorType::Rgb8,
-    )
-}
-
-/// Writes raw 8-bit pixels as a PNG atomically (fast compression): a temporary file in the same folder, renamed
-/// over `path` once complete, so an interrupted run never leaves a truncated file under the final name.
-pub fn write_png_atomic(
-    path: &Path,
-    raw: &[u8],
-    width: u32,
-    height: u32,
-    color: image::ExtendedColorType,
-) -> Result<(), GroundTruthError> {
-    let mut bytes = Vec::with_capacity(raw.len() / 4 + 1024);
-    let encoder = image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    image::ImageEncoder::write_image(encoder, raw, width, height, color).map_err(|e| {
-        GroundTruthError::Write {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e),
-        }
-    })?;
-    write_bytes_atomic(path, &bytes)
-}
-
 /// Which frames of a folder a run does: all of them by default; with `skip_existing`, not those whose output
-/// exists; with `num_shards` > 1, only the sorted frames `k` with `k mod num_shards == shard_index`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// exists; with a [`Shard`] of several, only the frames `k` (in natural order) that the shard contains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FolderJob {
     /// Keep outputs that already exist.
     pub skip_existing: bool,
-    /// This run's shard (0-based).
-    pub shard_index: usize,
-    /// Number of shards (≥ 1).
-    pub num_shards: usize,
-}
-
-impl Default for FolderJob {
-    fn default() -> Self {
-        Self {
-            skip_existing: false,
-            shard_index: 0,
-            num_shards: 1,
-        }
-    }
-}
-
-impl FolderJob {
-    /// Whether item `k` of the sorted list belongs to this run's shard.
-    pub fn owns(&self, k: usize) -> bool {
-        k % self.num_shards.max(1) == self.shard_index
-    }
+    /// This run's share of the frames (default: all).
+    pub shard: Shard,
 }
 
 /// Builds the mask of every PNG frame in `frames_dir` (of this `job`'s shard) against `background`, writing
@@ -174,7 +42,7 @@ pub fn masks_for_folder(
     let skip_existing = job.skip_existing;
     params.validate()?;
     let background = read_rgb(background_path)?;
-    let all = png_files(frames_dir)?;
+    let all = list_png(frames_dir)?;
     if all.is_empty() {
         return Err(GroundTruthError::Empty {
             path: frames_dir.to_path_buf(),
@@ -183,7 +51,7 @@ pub fn masks_for_folder(
     let frames: Vec<PathBuf> = all
         .into_iter()
         .enumerate()
-        .filter(|(k, _)| job.owns(*k))
+        .filter(|(k, _)| job.shard.contains(*k))
         .map(|(_, p)| p)
         .collect();
     std::fs::create_dir_all(out_dir).map_err(|source| GroundTruthError::Write {
@@ -217,7 +85,9 @@ pub fn masks_for_folder(
                         });
                     }
                     gs.mask_into(&frame, &background, mask)?;
-                    write_gray_atomic(&out, mask).map(|()| true)
+                    write_png(&out, mask)
+                        .map(|()| true)
+                        .map_err(GroundTruthError::from)
                 };
                 progress();
                 result
@@ -259,8 +129,8 @@ pub fn agreement_of_folders(
     a_dir: &Path,
     b_dir: &Path,
 ) -> Result<Vec<AgreementFrame>, GroundTruthError> {
-    let a = png_files(a_dir)?;
-    let b = png_files(b_dir)?;
+    let a = list_png(a_dir)?;
+    let b = list_png(b_dir)?;
     let names = |v: &[PathBuf]| {
         v.iter()
             .filter_map(|p| p.file_name().map(|n| n.to_owned()))

@@ -9,16 +9,17 @@
 //! Buffers are caller-owned: a [`GreenScreen`] keeps its scratch space and writes into a mask the caller
 //! reuses across frames; [`masks_for_folder`] runs one per rayon worker.
 
+#![warn(missing_docs)]
+
 mod error;
 mod folder;
 pub mod morphology;
 
 pub use error::GroundTruthError;
 pub use folder::{
-    agreement_of_folders, masks_for_folder, png_files, read_gray, read_rgb, write_bytes_atomic,
-    write_gray_atomic, write_png_atomic, write_rgb_atomic, AgreementFrame, FolderJob,
-    FolderSummary,
+    agreement_of_folders, masks_for_folder, AgreementFrame, FolderJob, FolderSummary,
 };
+pub use kinseg_io::Shard;
 
 use image::{GrayImage, RgbImage};
 

@@ -7,7 +7,7 @@ use image::{GrayImage, Luma, Rgb, RgbImage};
 use kinseg_groundtruth::morphology::{self, Scratch};
 use kinseg_groundtruth::{
     agreement_of_folders, l1_threshold, mask_iou, masks_for_folder, FolderJob, GreenScreen,
-    GreenScreenParams, GroundTruthError,
+    GreenScreenParams, GroundTruthError, Shard,
 };
 
 /// A small deterministic generator (SplitMix64) for test noise.
@@ -241,8 +241,7 @@ fn folder_job_writes_masks_under_frame_names_and_reports_every_bad_frame() {
     let sharded = dir.path().join("sharded");
     for shard_index in 0..2 {
         let job = FolderJob {
-            shard_index,
-            num_shards: 2,
+            shard: Shard::new(shard_index, 2).unwrap(),
             ..FolderJob::default()
         };
         let s = masks_for_folder(
@@ -390,4 +389,43 @@ fn mask_pixels_into_equals_mask_into_and_checks_lengths() {
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("frame: "), "{e}");
+}
+
+#[test]
+fn frames_are_sharded_in_natural_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let (frame, bg, _) = green_scene(3);
+    let bg_path = dir.path().join("bg.png");
+    bg.save(&bg_path).unwrap();
+    for name in ["frame_10.png", "frame_9.png", "frame_1.png", "frame_2.PNG"] {
+        frame
+            .save_with_format(frames.join(name), image::ImageFormat::Png)
+            .unwrap();
+    }
+    std::fs::write(frames.join("notes.txt"), b"not a frame").unwrap();
+    // By value, frame_1, frame_2, frame_9, frame_10 (byte-wise frame_10 would come second): shard 1 of 2 has
+    // the second and the fourth.
+    let out = dir.path().join("out");
+    let job = FolderJob {
+        shard: Shard::new(1, 2).unwrap(),
+        ..FolderJob::default()
+    };
+    let s = masks_for_folder(
+        &bg_path,
+        &frames,
+        &out,
+        GreenScreenParams::default(),
+        job,
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(s.written, 2);
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    assert_eq!(written, ["frame_10.png", "frame_2.PNG"]);
 }

@@ -1,5 +1,5 @@
 //! The one interface of a PSM's kinematics, whatever describes it: the dVRK's modified-DH chain ([`Psm`]) or a
-//! robot description ([`crate::urdf::UrdfArm`]). Renderers, readers and the dataset generator take
+//! robot description ([`crate::urdf_arm::UrdfArm`]). Renderers, readers and the dataset generator take
 //! `&dyn ArmKinematics` (or an `Arc` of one), so either description drives the same pipeline.
 //!
 //! Joint vectors are always in the dVRK's order (`outer_yaw`, `outer_pitch`, `outer_insertion`, `outer_roll`,

@@ -13,6 +13,9 @@
 //!
 //! Units: radians and metres everywhere. Poses: [`nalgebra::Isometry3<f64>`].
 
+#![warn(missing_docs)]
+
+pub mod adjust;
 pub mod arm;
 pub mod dh;
 pub mod dvrk_json;
@@ -27,6 +30,7 @@ pub mod source;
 pub mod urdf;
 pub mod urdf_arm;
 
+pub use adjust::{adjust_rig, RigAdjustment};
 pub use arm::ArmKinematics;
 pub use dh::{DhLink, Joint, JointKind, SerialChain};
 pub use error::{KinematicsError, Result};

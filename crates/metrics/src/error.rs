@@ -54,6 +54,20 @@ pub enum MetricsError {
     /// A method added twice to a report.
     #[error("method {0:?} is already in the report")]
     DuplicateMethod(String),
+    /// A metric name that is not in the registry (or not in an evaluation).
+    #[error("unknown metric {name:?}; known metrics: {}", known.join(", "))]
+    UnknownMetric {
+        /// The name asked for.
+        name: String,
+        /// The names that would have been accepted.
+        known: Vec<String>,
+    },
+    /// A metric asked for twice where each must appear once.
+    #[error("metric {0:?} is given more than once")]
+    DuplicateMetric(String),
+    /// A metric that implements neither `score_images` nor `score_counts`.
+    #[error("metric {0:?} implements neither score_images nor score_counts")]
+    MetricWithoutScore(String),
     /// Filesystem failure.
     #[error("{path}: {source}")]
     Io {
@@ -72,6 +86,9 @@ pub enum MetricsError {
         #[source]
         source: image::ImageError,
     },
+    /// A file that cannot be listed, read, decoded or written (kinseg-io; the error names it).
+    #[error(transparent)]
+    File(#[from] kinseg_io::IoError),
     /// Predictions and ground truths that cannot be paired; lists every offending file.
     #[error("{} file(s) cannot be paired:\n{}", problems.len(), PairProblems(problems))]
     Unpaired {

@@ -1,79 +1,25 @@
-//! Atomic output files and natural ordering of video/frame names.
+//! Atomic output files and natural ordering of video/frame names: the workspace's one implementation lives in
+//! kinseg-io; this module keeps the metrics crate's names ([`write_atomic`] with [`MetricsError`], and
+//! [`natural_cmp`]).
 
-use std::cmp::Ordering;
-use std::io::Write;
 use std::path::Path;
 
 use crate::error::{MetricsError, Result};
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then
-/// renamed over `path`. An interrupted run leaves either the old file or none, never half of the new one.
+pub use kinseg_io::natural_cmp;
+
+/// Writes `bytes` to `path` atomically ([`kinseg_io::write_atomic`]: a unique temporary file in the same
+/// folder, synced, renamed over `path`, the folder synced). An interrupted run leaves either the old file or
+/// none, never half of the new one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io_err = |source| MetricsError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".kinseg-").suffix(".tmp");
-    // Like any other output (rw for all, less the umask), not the temporary file's private 0600.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder.tempfile_in(dir).map_err(io_err)?;
-    tmp.write_all(bytes).map_err(io_err)?;
-    tmp.as_file().sync_all().map_err(io_err)?;
-    tmp.persist(path).map_err(|e| io_err(e.error))?;
-    Ok(())
-}
-
-/// Natural order: runs of ASCII digits compare by value (`frame2` < `frame10`), the rest byte-wise;
-/// ties broken by plain string order so that the order is total.
-pub fn natural_cmp(a: &str, b: &str) -> Ordering {
-    let (ab, bb) = (a.as_bytes(), b.as_bytes());
-    let (mut i, mut j) = (0, 0);
-    while i < ab.len() && j < bb.len() {
-        if ab[i].is_ascii_digit() && bb[j].is_ascii_digit() {
-            let si = i;
-            while i < ab.len() && ab[i].is_ascii_digit() {
-                i += 1;
-            }
-            let sj = j;
-            while j < bb.len() && bb[j].is_ascii_digit() {
-                j += 1;
-            }
-            let da = trim_zeros(&ab[si..i]);
-            let db = trim_zeros(&bb[sj..j]);
-            let ord = da.len().cmp(&db.len()).then_with(|| da.cmp(db));
-            if ord != Ordering::Equal {
-                return ord;
-            }
-        } else {
-            let ord = ab[i].cmp(&bb[j]);
-            if ord != Ordering::Equal {
-                return ord;
-            }
-            i += 1;
-            j += 1;
-        }
-    }
-    (ab.len() - i).cmp(&(bb.len() - j)).then_with(|| a.cmp(b))
-}
-
-fn trim_zeros(d: &[u8]) -> &[u8] {
-    let k = d.iter().position(|&c| c != b'0').unwrap_or(d.len());
-    &d[k..]
+    kinseg_io::write_atomic(path, bytes).map_err(MetricsError::from)
 }
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may panic
 mod tests {
     use super::*;
+    use std::cmp::Ordering;
 
     #[test]
     fn natural_order() {
@@ -102,5 +48,9 @@ mod tests {
             assert_ne!(mode & 0o044, 0, "mode {mode:o}");
             assert_eq!(mode & 0o600, 0o600, "mode {mode:o}");
         }
+        // Errors name the file.
+        let missing = dir.path().join("no/such/dir/out.txt");
+        let e = write_atomic(&missing, b"x").unwrap_err();
+        assert!(e.to_string().contains("out.txt: cannot write"), "{e}");
     }
 }

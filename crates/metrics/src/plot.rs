@@ -8,7 +8,7 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use image::{ImageEncoder, Rgb, RgbImage};
+use image::{Rgb, RgbImage};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -326,31 +326,15 @@ fn extension(path: &Path) -> Option<String> {
         .map(str::to_ascii_lowercase)
 }
 
-/// PNG bytes of an RGB image.
+/// PNG bytes of an RGB image ([`kinseg_io::encode_png`]).
 pub fn encode_png(img: &RgbImage) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(
-            img.as_raw(),
-            img.width(),
-            img.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(|source| MetricsError::Image {
-            path: "<memory>".into(),
-            source,
-        })?;
-    Ok(bytes)
+    kinseg_io::encode_png(img).map_err(|source| MetricsError::Image {
+        path: "<memory>".into(),
+        source,
+    })
 }
 
-/// Writes an RGB image as PNG, atomically.
+/// Writes an RGB image as PNG, atomically ([`kinseg_io::write_png`]).
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
-    let bytes = encode_png(img).map_err(|e| match e {
-        MetricsError::Image { source, .. } => MetricsError::Image {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => other,
-    })?;
-    write_atomic(path, &bytes)
+    kinseg_io::write_png(path, img).map_err(MetricsError::from)
 }

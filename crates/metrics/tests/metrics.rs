@@ -155,10 +155,19 @@ fn confusion_of_binary_masks_by_hand() {
         }
     );
     assert_eq!(c.total(), 6);
-    assert_eq!(Iou.score(&c), 0.5);
-    assert_eq!(Dice.score(&c), 4.0 / 6.0);
-    assert_eq!(Precision.score(&c), 2.0 / 3.0);
-    assert_eq!(Recall.score(&c), 2.0 / 3.0);
+    assert_eq!(Iou.score_counts(&c), Some(0.5));
+    assert_eq!(Dice.score_counts(&c), Some(4.0 / 6.0));
+    assert_eq!(Precision.score_counts(&c), Some(2.0 / 3.0));
+    assert_eq!(Recall.score_counts(&c), Some(2.0 / 3.0));
+    // The default score_images counts the pixels and applies the fast path.
+    assert_eq!(
+        Dice.score_images(&pred, &gt, Threshold::default()).unwrap(),
+        4.0 / 6.0
+    );
+    assert_eq!(
+        score_all(&standard_metrics(), &pred, &gt, Threshold::default()).unwrap(),
+        [0.5, 4.0 / 6.0, 2.0 / 3.0, 2.0 / 3.0]
+    );
 }
 
 #[test]
@@ -197,7 +206,7 @@ fn empty_mask_conventions() {
     // Both empty: 1 for every metric.
     let c = Confusion::from_images(&empty, &empty, th).unwrap();
     for m in standard_metrics() {
-        assert_eq!(m.score(&c), 1.0, "{}", m.name());
+        assert_eq!(m.score_counts(&c), Some(1.0), "{}", m.name());
     }
     // Empty ground truth, non-empty prediction: 0.
     let c = Confusion::from_images(&some, &empty, th).unwrap();
@@ -211,12 +220,12 @@ fn empty_mask_conventions() {
         }
     );
     for m in standard_metrics() {
-        assert_eq!(m.score(&c), 0.0, "{}", m.name());
+        assert_eq!(m.score_counts(&c), Some(0.0), "{}", m.name());
     }
     // Empty prediction, non-empty ground truth: 0.
     let c = Confusion::from_images(&empty, &some, th).unwrap();
     for m in standard_metrics() {
-        assert_eq!(m.score(&c), 0.0, "{}", m.name());
+        assert_eq!(m.score_counts(&c), Some(0.0), "{}", m.name());
     }
     // Probabilities at or below the threshold count as empty.
     let faint = gray(2, 2, &[76, 10, 0, 0]);
@@ -249,9 +258,13 @@ fn metric_trait_is_object_safe_with_blanket_impls() {
     let names: Vec<&str> = boxed.iter().map(|m| m.name()).collect();
     assert_eq!(names, ["iou", "dice"]);
     let arc = std::sync::Arc::new(Iou);
-    assert_eq!(arc.score(&c), 0.75);
+    assert_eq!(arc.score_counts(&c), Some(0.75));
     let by_ref: &dyn Metric = &Dice;
-    assert_eq!(Metric::score(&by_ref, &c), 6.0 / 7.0, "blanket impl for &M");
+    assert_eq!(
+        Metric::score_counts(&by_ref, &c),
+        Some(6.0 / 7.0),
+        "blanket impl for &M"
+    );
     let sum: Confusion = [c, c].into_iter().sum();
     assert_eq!(sum.tp, 6);
 }
@@ -608,15 +621,17 @@ fn evaluate_dirs_scores_and_orders_frames() {
         );
     }
     std::fs::write(pred.join("v2/notes.txt"), "ignored").unwrap();
-    let e = evaluate_dirs(&pred, &gt, Threshold::default()).unwrap();
+    let e = evaluate_dirs(&pred, &gt, Threshold::default(), &eval_metrics()).unwrap();
+    assert_eq!(e.metrics, ["iou", "dice"]);
     let order: Vec<(&str, &str)> = e
         .frames
         .iter()
         .map(|f| (f.video.as_str(), f.frame.as_str()))
         .collect();
     assert_eq!(order, [("v2", "9"), ("v2", "10"), ("v10", "0")]);
-    assert_eq!(e.frames[1].iou, 1.0);
-    assert_eq!(e.frames[0].iou, 48.0 / 80.0);
+    assert_eq!(e.frames[1].scores, [1.0, 1.0]);
+    // shift 2: tp 6 * 8 = 48, fp = fn = 16: IoU 48 / 80, Dice 96 / 128.
+    assert_eq!(e.frames[0].scores, [48.0 / 80.0, 96.0 / 128.0]);
     assert_eq!(
         e.frames[2].counts,
         Confusion {
@@ -631,7 +646,7 @@ fn evaluate_dirs_scores_and_orders_frames() {
     assert_eq!(keys.len(), 2);
     assert_eq!(json["overall"]["iou"]["n"], 3);
     let md = e.to_markdown("prediction").unwrap();
-    assert!(md.contains("### IoU (%): all frames") && md.contains("### Dice (%): all frames"));
+    assert!(md.contains("### iou (%): all frames") && md.contains("### dice (%): all frames"));
 }
 
 #[test]
@@ -645,7 +660,7 @@ fn evaluate_dirs_names_every_unpaired_file() {
     save(&m, &gt.join("b/0.png")); // no prediction
     save(&m, &pred.join("a/2.png"));
     save(&square_mask(9, 8, 2, 2, 6, 6), &gt.join("a/2.png")); // size mismatch
-    let err = evaluate_dirs(&pred, &gt, Threshold::default()).unwrap_err();
+    let err = evaluate_dirs(&pred, &gt, Threshold::default(), &eval_metrics()).unwrap_err();
     let MetricsError::Unpaired { problems } = &err else {
         panic!("expected Unpaired, got {err}");
     };
@@ -656,7 +671,242 @@ fn evaluate_dirs_names_every_unpaired_file() {
     }
     let empty = tempfile::tempdir().unwrap();
     assert!(matches!(
-        evaluate_dirs(empty.path(), empty.path(), Threshold::default()),
+        evaluate_dirs(
+            empty.path(),
+            empty.path(),
+            Threshold::default(),
+            &eval_metrics()
+        ),
         Err(MetricsError::NoFrames { .. })
     ));
+}
+
+// ---------------------------------------------------------------- metric registry, image metrics
+
+#[test]
+fn registry_has_one_lowercase_name_per_metric() {
+    for name in METRIC_NAMES {
+        assert_eq!(metric_by_name(name).unwrap().name(), name);
+    }
+    let names: Vec<String> = standard_metrics()
+        .iter()
+        .map(|m| m.name().to_string())
+        .collect();
+    assert_eq!(names, ["iou", "dice", "precision", "recall"]);
+    assert_eq!(EVAL_METRICS, ["iou", "dice"]);
+    let err = metric_by_name("IoU").err().unwrap();
+    assert_eq!(
+        err.to_string(),
+        "unknown metric \"IoU\"; known metrics: iou, dice, precision, recall, boundary-f1"
+    );
+    let err = metrics_by_name(&["dice", "iou", "dice"]).err().unwrap();
+    assert_eq!(err.to_string(), "metric \"dice\" is given more than once");
+    let picked = metrics_by_name(&["boundary-f1", "recall"]).unwrap();
+    let picked: Vec<&str> = picked.iter().map(|m| m.name()).collect();
+    assert_eq!(picked, ["boundary-f1", "recall"]);
+}
+
+/// A 12×9 mask with a 5×5 square on rows 2..=6 and columns 2 + dx ..= 6 + dx.
+fn shifted_square(dx: u32) -> GrayImage {
+    square_mask(12, 9, 2 + dx, 2, 7 + dx, 7)
+}
+
+#[test]
+fn boundary_f1_of_shifted_squares_by_hand() {
+    // A 5×5 square's boundary is its outer ring: 5·4 − 4 = 16 pixels. gt: columns 2..=6; pred: the same
+    // square shifted right by s columns. Rows 2 and 6 of each ring are full (5 pixels), rows 3..=5 hold the
+    // ring's two side columns.
+    let gt = shifted_square(0);
+    let th = Threshold::default();
+    let f1 = |tol: u32, pred: &GrayImage| {
+        BoundaryF1 { tolerance_px: tol }
+            .score_images(pred, &gt, th)
+            .unwrap()
+    };
+    // Identical masks: every boundary pixel matched at any tolerance.
+    assert_eq!(f1(0, &gt), 1.0);
+    // s = 1, tolerance 0 (same pixel): the pred ring's rows 2 and 6 hold columns 3..=7, of which 3..=6 are on
+    // the gt ring (4 + 4 pixels); its side columns 3 and 7 on rows 3..=5 are not (gt's sides are 2 and 6).
+    // P = 8/16, and by symmetry R = 8/16: F = 0.5.
+    let s1 = shifted_square(1);
+    assert_eq!(f1(0, &s1), 0.5);
+    // s = 1, tolerance 1 (the 4-neighbourhood): pred (7, 2) and (7, 6) touch gt (6, ·); the side column 3 touches
+    // gt column 2 and column 7 touches gt column 6. P = R = 16/16: F = 1.
+    assert_eq!(f1(1, &s1), 1.0);
+    // s = 2, tolerance 1: pred ring rows 2 and 6 hold columns 4..=8: 4..=6 on the gt ring, 7 next to gt's 6,
+    // 8 two away: 4 + 4 matched. Side column 4 on rows 3 and 5 is next to gt's rows 2 and 6 (columns 2..=6):
+    // 2 matched; (4, 4) is two away from everything; side column 8 on rows 3..=5 is two away from gt's column
+    // 6. P = 10/16, R = 10/16 by mirror symmetry, F = 2PR / (P + R) = 10/16 = 0.625.
+    let s2 = shifted_square(2);
+    assert_eq!(f1(1, &s2), 0.625);
+    // tolerance 2 reaches column 8 from column 6: everything matches.
+    assert_eq!(f1(2, &s2), 1.0);
+    // The registry's default is 2 px.
+    assert_eq!(BoundaryF1::default().tolerance_px, 2);
+    assert_eq!(
+        metric_by_name("boundary-f1")
+            .unwrap()
+            .score_images(&s2, &gt, th)
+            .unwrap(),
+        1.0
+    );
+}
+
+#[test]
+fn boundary_f1_edge_cases() {
+    let th = Threshold::default();
+    let m = BoundaryF1 { tolerance_px: 0 };
+    let empty = GrayImage::new(6, 4);
+    let full = square_mask(6, 4, 0, 0, 6, 4);
+    let square = square_mask(6, 4, 1, 1, 4, 3);
+    // Both boundaries empty: 1. The image border is not a boundary, so a full mask has none.
+    assert_eq!(m.score_images(&empty, &empty, th).unwrap(), 1.0);
+    assert_eq!(m.score_images(&full, &full, th).unwrap(), 1.0);
+    // One boundary empty: 0.
+    assert_eq!(m.score_images(&full, &square, th).unwrap(), 0.0);
+    assert_eq!(m.score_images(&square, &empty, th).unwrap(), 0.0);
+    // Disjoint boundaries beyond the tolerance: P = R = 0, F = 0.
+    let far = square_mask(12, 4, 8, 1, 11, 3);
+    let near = square_mask(12, 4, 1, 1, 4, 3);
+    assert_eq!(m.score_images(&far, &near, th).unwrap(), 0.0);
+    // The prediction is thresholded like every metric: 76 is background, 77 tool at 0.3.
+    let faint = GrayImage::from_fn(6, 4, |x, y| {
+        Luma([if square.get_pixel(x, y)[0] != 0 {
+            77
+        } else {
+            76
+        }])
+    });
+    assert_eq!(m.score_images(&faint, &square, th).unwrap(), 1.0);
+    let err = m
+        .score_images(&GrayImage::new(3, 2), &GrayImage::new(2, 3), th)
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "prediction is 3x2 pixels but ground truth is 2x3"
+    );
+}
+
+/// A metric of the images only: the fraction of prediction pixels whose byte equals the ground truth's.
+#[derive(Debug)]
+struct SameBytes;
+
+impl Metric for SameBytes {
+    fn name(&self) -> &str {
+        "same-bytes"
+    }
+    fn score_images(&self, pred: &GrayImage, gt: &GrayImage, _: Threshold) -> Result<f64> {
+        let same = pred.iter().zip(gt.iter()).filter(|(a, b)| a == b).count();
+        Ok(same as f64 / pred.len() as f64)
+    }
+}
+
+/// A metric with neither score.
+#[derive(Debug)]
+struct Nothing;
+
+impl Metric for Nothing {
+    fn name(&self) -> &str {
+        "nothing"
+    }
+}
+
+#[test]
+fn image_only_metrics_keep_their_score_through_boxes_and_score_all() {
+    // 3 of 4 bytes equal; the masks' IoU at 0.3 is 1 (both tool at pixel 0 only).
+    let pred = gray(2, 2, &[200, 0, 0, 5]);
+    let gt = gray(2, 2, &[200, 0, 0, 0]);
+    let th = Threshold::default();
+    assert_eq!(SameBytes.score_images(&pred, &gt, th).unwrap(), 0.75);
+    assert_eq!(SameBytes.score_counts(&Confusion::default()), None);
+    let boxed: Box<dyn Metric + Send + Sync> = Box::new(SameBytes);
+    assert_eq!(boxed.score_images(&pred, &gt, th).unwrap(), 0.75);
+    let arc: std::sync::Arc<dyn Metric> = std::sync::Arc::new(SameBytes);
+    assert_eq!(arc.score_images(&pred, &gt, th).unwrap(), 0.75);
+    let by_ref: &dyn Metric = &SameBytes;
+    assert_eq!(Metric::score_images(&by_ref, &pred, &gt, th).unwrap(), 0.75);
+    let metrics: Vec<Box<dyn Metric + Send + Sync>> = vec![
+        Box::new(Iou),
+        Box::new(SameBytes),
+        Box::new(BoundaryF1 { tolerance_px: 0 }),
+        Box::new(Dice),
+    ];
+    // Boundary: a single tool pixel is its own boundary in both masks: F = 1.
+    assert_eq!(
+        score_all(&metrics, &pred, &gt, th).unwrap(),
+        [1.0, 0.75, 1.0, 1.0]
+    );
+    // A metric with neither score fails naming itself, directly and through score_all.
+    let err = Nothing.score_images(&pred, &gt, th).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "metric \"nothing\" implements neither score_images nor score_counts"
+    );
+    assert!(matches!(
+        score_all(&[Box::new(Nothing) as Box<dyn Metric>], &pred, &gt, th),
+        Err(MetricsError::MetricWithoutScore(name)) if name == "nothing"
+    ));
+    assert!(score_all(&metrics, &pred, &GrayImage::new(1, 1), th).is_err());
+}
+
+#[test]
+fn evaluate_dirs_with_chosen_metrics_names_them_everywhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pred, gt) = (dir.path().join("pred"), dir.path().join("gt"));
+    save(&shifted_square(0), &gt.join("v/0.png"));
+    save(&shifted_square(1), &pred.join("v/0.png"));
+    let metrics = metrics_by_name(&["boundary-f1", "precision"]).unwrap();
+    let e = evaluate_dirs(&pred, &gt, Threshold::default(), &metrics).unwrap();
+    assert_eq!(e.metrics, ["boundary-f1", "precision"]);
+    // Boundary F1 at 2 px: 1 (see boundary_f1_of_shifted_squares_by_hand); precision 20/25.
+    assert_eq!(e.frames[0].scores, [1.0, 20.0 / 25.0]);
+    assert_eq!(e.scores("precision").unwrap(), [0.8]);
+    let text = e.to_json().unwrap();
+    let json: Value = serde_json::from_str(&text).unwrap();
+    let frame_keys: Vec<&String> = json["per_frame"][0].as_object().unwrap().keys().collect();
+    assert_eq!(frame_keys.len(), 4);
+    // Keys in the evaluation's order (serde_json's Value sorts them: look at the text).
+    let frame_text = &text[text.find("\"per_frame\"").unwrap()..];
+    let at: Vec<usize> = ["\"video\"", "\"frame\"", "\"boundary-f1\"", "\"precision\""]
+        .iter()
+        .map(|k| frame_text.find(k).unwrap())
+        .collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{frame_text}");
+    assert_eq!(json["per_frame"][0]["precision"], 0.8);
+    assert_eq!(json["overall"]["boundary-f1"]["median"], 1.0);
+    assert_eq!(json["per_video"]["v"]["precision"]["n"], 1);
+    let md = e.to_markdown("p").unwrap();
+    let first = md.find("### boundary-f1 (%): all frames").unwrap();
+    let second = md.find("### precision (%): all frames").unwrap();
+    assert!(first < second, "{md}");
+    assert!(md.contains("| overall | 1 | 80.00 / 0.00 |"), "{md}");
+    assert!(matches!(
+        e.report("iou", "p"),
+        Err(MetricsError::UnknownMetric { name, .. }) if name == "iou"
+    ));
+    // No metrics, or one twice, is refused.
+    let none: [Box<dyn Metric + Send + Sync>; 0] = [];
+    assert!(evaluate_dirs(&pred, &gt, Threshold::default(), &none).is_err());
+    assert!(matches!(
+        evaluate_dirs(&pred, &gt, Threshold::default(), &[Iou, Iou]),
+        Err(MetricsError::DuplicateMetric(name)) if name == "iou"
+    ));
+}
+
+#[test]
+fn evaluation_from_counts_needs_the_fast_path() {
+    let c = Confusion {
+        tp: 1,
+        fp: 1,
+        fn_: 2,
+        tn: 0,
+    };
+    let frames = || vec![("v".to_string(), "0".to_string(), c)];
+    let e = Evaluation::from_counts(Threshold::default(), &eval_metrics(), frames()).unwrap();
+    // IoU 1 / 4, Dice 2 / 5.
+    assert_eq!(e.frames[0].scores, [0.25, 0.4]);
+    assert_eq!(e.overall().unwrap().get("dice").unwrap().median, 0.4);
+    let err = Evaluation::from_counts(Threshold::default(), &[BoundaryF1::default()], frames())
+        .unwrap_err();
+    assert!(matches!(err, MetricsError::MetricWithoutScore(name) if name == "boundary-f1"));
 }

@@ -10,7 +10,8 @@ use serde::Serialize;
 use crate::error::{ModelError, Result};
 use crate::layers::{check_size, Width};
 use crate::loss::{loss, LossKind};
-use crate::net::{ModelKind, Network};
+use crate::net::Network;
+use crate::registry::ModelKind;
 
 /// Benchmark settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

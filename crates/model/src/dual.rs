@@ -23,9 +23,12 @@
 //! | a1 low = proj1×1([e1, block1]) 384→256 | N×256×64×80 |
 //! | logits (RASNet decoder, `Dec(3072→1024)` first) | N×1×256×320 |
 
+use std::any::Any;
+
 use candle_core::Tensor;
 use candle_nn::VarBuilder;
 
+use crate::arch::{Architecture, EncoderArch, NetModule};
 use crate::error::{ModelError, Result};
 use crate::layers::{check_size, ConvBnRelu, Width};
 use crate::rasnet::RasDecoder;
@@ -161,5 +164,50 @@ impl DualNet {
         let k2 = Tensor::cat(&[e2, &outs[1]], 1)?;
         let k1 = Tensor::cat(&[e1, &outs[0]], 1)?;
         self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)
+    }
+}
+
+impl NetModule for DualNet {
+    /// `sim` is required.
+    fn forward_t(&self, x: &Tensor, sim: Option<&Tensor>, train: bool) -> Result<Tensor> {
+        let sim =
+            sim.ok_or_else(|| ModelError::Input("the dual network needs simulated masks".into()))?;
+        DualNet::forward_t(self, x, sim, train)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+/// The dual network's [`Architecture`] ("dual").
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DualArch;
+
+impl Architecture for DualArch {
+    fn name(&self) -> &'static str {
+        "dual"
+    }
+
+    fn needs_sim_mask(&self) -> bool {
+        true
+    }
+
+    fn has_batch_norm(&self) -> bool {
+        true
+    }
+
+    /// The slope of the peak resident memory of `kinseg bench --train --size 128x128 --width 0.25` between
+    /// batches 2 and 8 (1 447 B/px on the CPU), scaled to width 1 and rounded down.
+    fn activation_bytes_per_pixel(&self) -> f64 {
+        5_500.0
+    }
+
+    fn torchvision_encoder(&self) -> Option<EncoderArch> {
+        Some(EncoderArch::Resnet50)
+    }
+
+    fn build(&self, width: Width, vb: VarBuilder) -> Result<Box<dyn NetModule>> {
+        Ok(Box::new(DualNet::new(width, vb)?))
     }
 }

@@ -79,17 +79,20 @@ pub enum ModelError {
         height: usize,
         /// Input width (px).
         width: usize,
-        /// Network.
-        model: crate::net::ModelKind,
+        /// Network (its name).
+        model: String,
         /// Width multiplier.
         multiplier: f64,
     },
     /// Dataset reading or preprocessing failed.
     #[error(transparent)]
     Data(#[from] kinseg_data::DataError),
-    /// An atomic write or a metric failed.
+    /// A metric failed.
     #[error(transparent)]
     Metrics(#[from] kinseg_metrics::MetricsError),
+    /// An atomic write (checkpoint, sidecar) failed.
+    #[error(transparent)]
+    Output(#[from] kinseg_io::IoError),
 }
 
 /// Result with [`ModelError`].

@@ -6,47 +6,24 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::str::FromStr;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 
+pub use crate::arch::EncoderArch;
 use crate::checkpoint::read_safetensors;
 use crate::error::{ModelError, Result};
 use crate::layers::Width;
-use crate::net::{ModelKind, Network};
+use crate::net::Network;
+use crate::registry::ModelKind;
 use crate::resnet::ResNet50Encoder;
 use crate::ternausnet::Vgg11Encoder;
 
-/// Which torchvision encoder.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EncoderArch {
-    /// VGG-11 (TernausNet-11's encoder).
-    Vgg11,
-    /// ResNet-50 (RASNet's and the dual network's RGB encoder).
-    Resnet50,
-}
-
-impl FromStr for EncoderArch {
-    type Err = ModelError;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "vgg11" => Ok(Self::Vgg11),
-            "resnet50" => Ok(Self::Resnet50),
-            other => Err(ModelError::Input(format!(
-                "unknown encoder {other:?}; expected vgg11 or resnet50"
-            ))),
-        }
-    }
-}
-
 impl EncoderArch {
-    /// The encoder of a network kind.
-    pub fn of(kind: ModelKind) -> Self {
-        match kind {
-            ModelKind::Ternausnet11 => Self::Vgg11,
-            ModelKind::Rasnet | ModelKind::Dual => Self::Resnet50,
-        }
+    /// The torchvision encoder of a network kind ([`crate::Architecture::torchvision_encoder`]); `None` for a
+    /// network without one.
+    pub fn of(kind: ModelKind) -> Option<Self> {
+        kind.architecture().torchvision_encoder()
     }
 
     /// Whether a (prefix-stripped) torchvision key belongs to the encoder.
@@ -112,7 +89,13 @@ fn set_encoder(
 /// Loads torchvision encoder weights into `net`'s encoder (`encoder.` + the torchvision key). Returns the
 /// number of tensors set.
 pub fn load_encoder_weights(net: &Network, path: &Path) -> Result<usize> {
-    let arch = EncoderArch::of(net.kind());
+    let arch = EncoderArch::of(net.kind()).ok_or_else(|| {
+        ModelError::Input(format!(
+            "{}: the {} network has no torchvision encoder to initialise from",
+            path.display(),
+            net.kind()
+        ))
+    })?;
     let file = read_torchvision(path)?;
     let vars: Vec<(String, candle_core::Var)> = net
         .sorted_vars()?

@@ -192,7 +192,7 @@ pub fn conv_transpose2d(
 ///
 /// In training mode (`forward_t(x, true)`) it normalises with the batch statistics and updates the running
 /// mean and the unbiased running variance exactly as PyTorch does (checked in the tests); in eval mode it
-/// uses the running statistics. On f32/f64 CPU tensors it is one fused pass ([`crate::ops::norm`]), which
+/// uses the running statistics. On f32/f64 CPU tensors it is one fused pass (`ops::norm`), which
 /// can also add a residual and apply ReLU ([`BatchNorm2d::forward_fused`]); elsewhere candle-nn's
 /// `BatchNorm` runs, sharing the same variables.
 #[derive(Debug, Clone)]
@@ -355,7 +355,7 @@ impl ConvBnRelu {
 }
 
 /// 2×2 max-pool with stride 2 (`nn.MaxPool2d(2, 2)`) for N×C×H×W with even H, W. On f32/f64 CPU tensors
-/// it is [`crate::ops::pool`]'s op (PyTorch's gradient: to the first maximum of each window); elsewhere
+/// it is `ops::pool`'s op (PyTorch's gradient: to the first maximum of each window); elsewhere
 /// `reshape(n, c, h/2, 2, w/2, 2).max(5).max(3)`, whose gradient is exact too (ties pass it to every tied
 /// element), unlike candle's `max_pool2d` backward (which divides by 4).
 pub fn max_pool2x2(x: &Tensor) -> Result<Tensor> {
@@ -372,7 +372,7 @@ pub fn max_pool2x2(x: &Tensor) -> Result<Tensor> {
 }
 
 /// The ResNet stem's `nn.MaxPool2d(3, stride 2, padding 1)` for N×C×H×W with even H, W. On f32/f64 CPU
-/// tensors it is [`crate::ops::pool`]'s op (−∞ padding and the gradient to the first maximum, as PyTorch);
+/// tensors it is `ops::pool`'s op (−∞ padding and the gradient to the first maximum, as PyTorch);
 /// elsewhere it is built from zero padding and maxima over shifted strided views (separable: rows, then
 /// columns).
 ///

@@ -1,90 +1,32 @@
-//! The three networks behind one type: [`Network`] owns the weights (a candle `VarMap`), knows its kind and
-//! width, initialises deterministically from a seed, and converts images to tensors (ImageNet normalisation
-//! in one place: [`frames_to_tensor`]).
+//! Every network behind one type: [`Network`] owns the weights (a candle `VarMap`) and the module its
+//! [`Architecture`] built, knows its kind, width and (optionally) its fixed input size, initialises
+//! deterministically from a seed, and converts images to tensors (ImageNet normalisation in one place:
+//! [`frames_to_tensor`]).
 
 use std::fmt;
-use std::str::FromStr;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 use image::{GrayImage, RgbImage};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
+use crate::arch::{Architecture, NetModule};
 use crate::dual::DualNet;
 use crate::error::{ModelError, Result};
 use crate::layers::{Width, IMAGENET_MEAN, IMAGENET_STD};
 use crate::rasnet::RasNet;
+use crate::registry::ModelKind;
 use crate::ternausnet::TernausNet11;
-
-/// Which network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelKind {
-    /// TernausNet-11 (VGG-11 U-Net), frames only.
-    Ternausnet11,
-    /// RASNet (ResNet-50, attention fusion decoder), frames only.
-    Rasnet,
-    /// The paper's dual-branch network: frames and simulated masks.
-    Dual,
-}
-
-impl ModelKind {
-    /// The CLI / checkpoint name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Ternausnet11 => "ternausnet11",
-            Self::Rasnet => "rasnet",
-            Self::Dual => "dual",
-        }
-    }
-
-    /// Whether the network takes the simulated mask as a second input.
-    pub fn needs_sim_mask(self) -> bool {
-        self == Self::Dual
-    }
-
-    /// Whether the network has batch norm (training then needs batches of at least 2).
-    pub fn has_batch_norm(self) -> bool {
-        self != Self::Ternausnet11
-    }
-}
-
-impl fmt::Display for ModelKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for ModelKind {
-    type Err = ModelError;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "ternausnet11" | "ternausnet" => Ok(Self::Ternausnet11),
-            "rasnet" => Ok(Self::Rasnet),
-            "dual" => Ok(Self::Dual),
-            other => Err(ModelError::Input(format!(
-                "unknown model {other:?}; expected ternausnet11, rasnet or dual"
-            ))),
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-enum Net {
-    Ternaus(TernausNet11),
-    Ras(RasNet),
-    Dual(DualNet),
-}
 
 /// A network with its weights.
 pub struct Network {
     kind: ModelKind,
     width: Width,
     varmap: VarMap,
-    net: Net,
+    module: Box<dyn NetModule>,
     device: Device,
+    input_size: Option<(u32, u32)>,
 }
 
 impl fmt::Debug for Network {
@@ -93,6 +35,7 @@ impl fmt::Debug for Network {
             .field("kind", &self.kind)
             .field("width", &self.width)
             .field("parameters", &self.num_parameters())
+            .field("input_size", &self.input_size)
             .finish()
     }
 }
@@ -107,22 +50,49 @@ impl Network {
 
     /// As [`Network::new`] on `device` (a CUDA device needs the `cuda` feature).
     pub fn new_on(kind: ModelKind, width: Width, seed: u64, device: Device) -> Result<Self> {
+        Self::with_architecture(kind.architecture(), width, seed, device)
+    }
+
+    /// As [`Network::new_on`] for any [`Architecture`], registered or defined outside the crate: the module
+    /// `arch` builds, initialised from `seed` as [`Network::new`] describes. The network trains
+    /// ([`crate::train()`] with `TrainConfig::model = ModelKind::of(arch)`), checkpoints
+    /// ([`crate::save_checkpoint`], [`crate::checkpoint::load_checkpoint_as`]) and predicts
+    /// ([`crate::Segmenter`]) like the registered ones.
+    pub fn with_architecture(
+        arch: &'static dyn Architecture,
+        width: Width,
+        seed: u64,
+        device: Device,
+    ) -> Result<Self> {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &device);
-        let net = match kind {
-            ModelKind::Ternausnet11 => Net::Ternaus(TernausNet11::new(width, vb)?),
-            ModelKind::Rasnet => Net::Ras(RasNet::new(width, vb)?),
-            ModelKind::Dual => Net::Dual(DualNet::new(width, vb)?),
-        };
+        let module = arch.build(width, vb)?;
         let n = Self {
-            kind,
+            kind: ModelKind::of(arch),
             width,
             varmap,
-            net,
+            module,
             device,
+            input_size: None,
         };
         n.seeded_init(seed)?;
         Ok(n)
+    }
+
+    /// Records the input size (H×W, px) the network was trained at and expects: reported by
+    /// [`crate::Segmenter::input_size`] so that pipelines resize frames to it. Refused when the architecture
+    /// does not accept that size.
+    pub fn with_input_size(mut self, height: u32, width: u32) -> Result<Self> {
+        self.kind
+            .check_input_size(height as usize, width as usize)?;
+        self.input_size = Some((height, width));
+        Ok(self)
+    }
+
+    /// The input size (H×W, px) set by [`Network::with_input_size`] or from a checkpoint's metadata; `None`
+    /// for a fresh network.
+    pub fn input_size(&self) -> Option<(u32, u32)> {
+        self.input_size
     }
 
     fn seeded_init(&self, seed: u64) -> Result<()> {
@@ -208,33 +178,27 @@ impl Network {
     /// Logits N×1×H×W. `x`: normalised frames N×3×H×W; `sim`: masks N×1×H×W in [0, 1] (needed by `dual`,
     /// ignored by the others); `train`: batch statistics in batch norms (and running-statistics updates).
     pub fn forward_t(&self, x: &Tensor, sim: Option<&Tensor>, train: bool) -> Result<Tensor> {
-        match &self.net {
-            Net::Ternaus(n) => n.forward(x),
-            Net::Ras(n) => n.forward_t(x, train),
-            Net::Dual(n) => {
-                let sim = sim.ok_or_else(|| {
-                    ModelError::Input("the dual network needs simulated masks".into())
-                })?;
-                n.forward_t(x, sim, train)
-            }
-        }
+        self.module.forward_t(x, sim, train)
+    }
+
+    /// The built module.
+    pub fn module(&self) -> &dyn NetModule {
+        self.module.as_ref()
     }
 
     /// The VGG-11 encoder, for TernausNet-11.
     pub fn vgg11_encoder(&self) -> Option<&crate::ternausnet::Vgg11Encoder> {
-        match &self.net {
-            Net::Ternaus(n) => Some(n.encoder()),
-            _ => None,
-        }
+        let any = self.module.as_any();
+        any.downcast_ref::<TernausNet11>()
+            .map(TernausNet11::encoder)
     }
 
     /// The ResNet-50 encoder, for RASNet and the dual network.
     pub fn resnet50_encoder(&self) -> Option<&crate::resnet::ResNet50Encoder> {
-        match &self.net {
-            Net::Ras(n) => Some(n.encoder()),
-            Net::Dual(n) => Some(n.encoder()),
-            Net::Ternaus(_) => None,
-        }
+        let any = self.module.as_any();
+        any.downcast_ref::<RasNet>()
+            .map(RasNet::encoder)
+            .or_else(|| any.downcast_ref::<DualNet>().map(DualNet::encoder))
     }
 }
 

@@ -236,13 +236,6 @@ impl TrainState {
     }
 }
 
-/// Reads the training state of a `last` checkpoint (its `optim.*` tensors), for tools and the fuzz target;
-/// resuming reads it through `train_with`.
-pub fn read_train_state(path: &Path) -> Result<TrainState> {
-    let tensors = crate::checkpoint::read_safetensors(path, &Device::Cpu)?;
-    TrainState::from_tensors(&tensors, path)
-}
-
 fn scalar_tensor<'a>(
     tensors: &'a HashMap<String, Tensor>,
     key: &str,

@@ -25,9 +25,12 @@
 //!
 //! In training mode the attention's batch norm sees N×C×1×1 features: it needs a batch of at least 2.
 
+use std::any::Any;
+
 use candle_core::{Module, ModuleT, Tensor};
 use candle_nn::VarBuilder;
 
+use crate::arch::{Architecture, EncoderArch, NetModule};
 use crate::error::Result;
 use crate::layers::{
     batch_norm, check_size, conv2d, conv_transpose2d, global_avg_pool, softmax_channels,
@@ -186,5 +189,48 @@ impl RasNet {
         let f = self.encoder.forward_t(x, train)?;
         let [e1, e2, e3, e4] = &f.layers;
         self.decoder.forward_t(e4, [e3, e2, e1], train)
+    }
+}
+
+impl NetModule for RasNet {
+    /// `sim` is ignored (frames only).
+    fn forward_t(&self, x: &Tensor, _sim: Option<&Tensor>, train: bool) -> Result<Tensor> {
+        RasNet::forward_t(self, x, train)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+/// RASNet's [`Architecture`] ("rasnet").
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RasNetArch;
+
+impl Architecture for RasNetArch {
+    fn name(&self) -> &'static str {
+        "rasnet"
+    }
+
+    fn needs_sim_mask(&self) -> bool {
+        false
+    }
+
+    fn has_batch_norm(&self) -> bool {
+        true
+    }
+
+    /// The slope of the peak resident memory of `kinseg bench --train --size 128x128 --width 0.25` between
+    /// batches 2 and 8 (1 080 B/px on the CPU), scaled to width 1 and rounded down.
+    fn activation_bytes_per_pixel(&self) -> f64 {
+        4_000.0
+    }
+
+    fn torchvision_encoder(&self) -> Option<EncoderArch> {
+        Some(EncoderArch::Resnet50)
+    }
+
+    fn build(&self, width: Width, vb: VarBuilder) -> Result<Box<dyn NetModule>> {
+        Ok(Box::new(RasNet::new(width, vb)?))
     }
 }

@@ -1,6 +1,8 @@
 //! The [`Segmenter`] plug-in trait: batch inference from frames (and, for some, simulated masks) to
 //! probability maps. Implemented by every [`Network`] and by the non-learned [`SimOnly`] baseline.
 
+use std::sync::Arc;
+
 use candle_nn::ops::sigmoid;
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
 
@@ -16,6 +18,11 @@ pub trait Segmenter {
     fn name(&self) -> &str;
     /// Whether [`Segmenter::predict`] needs the simulated masks.
     fn needs_sim_mask(&self) -> bool;
+    /// The input size (H×W, px) frames must be resized to before [`Segmenter::predict`] (a network's
+    /// training size), or `None` when the method runs on frames at their native size.
+    fn input_size(&self) -> Option<(u32, u32)> {
+        None
+    }
     /// Probability maps at the input size, one per frame. `sims`, when given, has one mask per frame at the
     /// frames' size.
     fn predict(
@@ -32,6 +39,11 @@ impl Segmenter for Network {
 
     fn needs_sim_mask(&self) -> bool {
         self.kind().needs_sim_mask()
+    }
+
+    /// [`Network::input_size`]: the size from the checkpoint's metadata or [`Network::with_input_size`].
+    fn input_size(&self) -> Option<(u32, u32)> {
+        Network::input_size(self)
     }
 
     /// Eval mode (running batch-norm statistics); frames must be H, W divisible by 32.
@@ -74,6 +86,32 @@ impl Segmenter for Network {
     }
 }
 
+/// `Segmenter` for a pointer to one (`&S`, `Box<S>`, `Arc<S>`), forwarding every method.
+macro_rules! forward_segmenter {
+    ($($ptr:ty),+) => {$(
+        impl<S: Segmenter + ?Sized> Segmenter for $ptr {
+            fn name(&self) -> &str {
+                (**self).name()
+            }
+            fn needs_sim_mask(&self) -> bool {
+                (**self).needs_sim_mask()
+            }
+            fn input_size(&self) -> Option<(u32, u32)> {
+                (**self).input_size()
+            }
+            fn predict(
+                &self,
+                frames: &[RgbImage],
+                sims: Option<&[GrayImage]>,
+            ) -> Result<Vec<ProbabilityMap>> {
+                (**self).predict(frames, sims)
+            }
+        }
+    )+};
+}
+
+forward_segmenter!(&S, Box<S>, Arc<S>);
+
 fn check_sims(frames: &[RgbImage], sims: &[GrayImage]) -> Result<()> {
     if sims.len() != frames.len() {
         return Err(ModelError::Input(format!(
@@ -105,6 +143,11 @@ impl Segmenter for SimOnly {
 
     fn needs_sim_mask(&self) -> bool {
         true
+    }
+
+    /// `None`: the simulated masks are used at their native size.
+    fn input_size(&self) -> Option<(u32, u32)> {
+        None
     }
 
     fn predict(

@@ -28,9 +28,12 @@
 //! | dec1 = conv3×3(96, 32) + ReLU [dec2, conv1] | N×32×H×W |
 //! | logits = conv1×1(32, 1) | N×1×H×W |
 
+use std::any::Any;
+
 use candle_core::{Module, Tensor};
 use candle_nn::VarBuilder;
 
+use crate::arch::{Architecture, EncoderArch, NetModule};
 use crate::error::Result;
 use crate::layers::{check_size, conv2d, conv_transpose2d, max_pool2x2, Conv, Width};
 
@@ -174,5 +177,52 @@ impl TernausNet11 {
         let d2 = self.dec2.forward(&Tensor::cat(&[&d3, &e[1]], 1)?)?;
         let d1 = self.dec1.forward_relu(&Tensor::cat(&[&d2, &e[0]], 1)?)?;
         Ok(self.last.forward(&d1)?)
+    }
+}
+
+impl NetModule for TernausNet11 {
+    /// `sim` and `train` are ignored (no batch norm).
+    fn forward_t(&self, x: &Tensor, _sim: Option<&Tensor>, _train: bool) -> Result<Tensor> {
+        self.forward(x)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+/// TernausNet-11's [`Architecture`] ("ternausnet11", alias "ternausnet").
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TernausNet11Arch;
+
+impl Architecture for TernausNet11Arch {
+    fn name(&self) -> &'static str {
+        "ternausnet11"
+    }
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["ternausnet"]
+    }
+
+    fn needs_sim_mask(&self) -> bool {
+        false
+    }
+
+    fn has_batch_norm(&self) -> bool {
+        false
+    }
+
+    /// The slope of the peak resident memory of `kinseg bench --train --size 128x128 --width 0.25` between
+    /// batches 2 and 8 (848 B/px on the CPU), scaled to width 1 and rounded down.
+    fn activation_bytes_per_pixel(&self) -> f64 {
+        3_200.0
+    }
+
+    fn torchvision_encoder(&self) -> Option<EncoderArch> {
+        Some(EncoderArch::Vgg11)
+    }
+
+    fn build(&self, width: Width, vb: VarBuilder) -> Result<Box<dyn NetModule>> {
+        Ok(Box::new(TernausNet11::new(width, vb)?))
     }
 }

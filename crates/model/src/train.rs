@@ -25,10 +25,11 @@ use crate::checkpoint::{
     CHECKPOINT_FORMAT,
 };
 use crate::error::{ModelError, Result};
-use crate::layers::{check_size, Width};
+use crate::layers::Width;
 use crate::loss::{loss, LossKind};
-use crate::net::{frames_to_tensor, masks_to_tensor, ModelKind, Network};
+use crate::net::{frames_to_tensor, masks_to_tensor, Network};
 use crate::optim::{Adam, AdamParams, TrainState};
+use crate::registry::ModelKind;
 use crate::segmenter::{ProbabilityMap, Segmenter};
 
 /// One preprocessed training or validation sample.
@@ -109,7 +110,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
-            model: ModelKind::Dual,
+            model: ModelKind::DUAL,
             width: 1.0,
             input_height: 256,
             input_width: 320,
@@ -213,7 +214,8 @@ pub fn train_with(
     init: Option<&EncoderInit>,
     progress: &mut dyn FnMut(TrainEvent),
 ) -> Result<TrainSummary> {
-    check_size(cfg.input_height, cfg.input_width)?;
+    cfg.model
+        .check_input_size(cfg.input_height, cfg.input_width)?;
     let width = Width::new(cfg.width)?;
     if cfg.batch == 0 || (cfg.model.has_batch_norm() && cfg.batch < 2) {
         return Err(ModelError::Input(format!(
@@ -498,26 +500,18 @@ fn flip<P: image::Pixel + 'static>(
     out
 }
 
-/// Bytes of activation memory per input pixel and sample of one training step at width 1.0 (forward
-/// activations kept for the backward pass, their gradients, candle's intermediate copies): the slope of the
-/// peak resident memory of `kinseg bench --train --size 128x128 --width 0.25` between batches 2 and 8 (848,
-/// 1 080 and 1 447 B/px for TernausNet-11, RASNet and dual on the CPU), scaled to width 1 and rounded down. An
-/// estimate meant to catch batch sizes that clearly cannot fit, not to pack memory tightly.
-fn activation_bytes_per_pixel(model: ModelKind) -> f64 {
-    match model {
-        ModelKind::Ternausnet11 => 3_200.0,
-        ModelKind::Rasnet => 4_000.0,
-        ModelKind::Dual => 5_500.0,
-    }
-}
-
-/// Estimated peak memory (bytes) of one training step of `cfg`: activations (∝ batch · H · W · width) plus
-/// the weights, their gradients and Adam's two moments.
+/// Estimated peak memory (bytes) of one training step of `cfg`: activations (∝ batch · H · W · width, at the
+/// architecture's [`crate::Architecture::activation_bytes_per_pixel`]) plus the weights, their gradients and
+/// Adam's two moments. An estimate meant to catch batch sizes that clearly cannot fit, not to pack memory
+/// tightly.
 pub fn estimate_training_bytes(cfg: &TrainConfig) -> Result<f64> {
     let width = Width::new(cfg.width)?;
     let params = Network::new(cfg.model, width, 0)?.num_parameters() as f64;
     let pixels = cfg.batch as f64 * cfg.input_height as f64 * cfg.input_width as f64;
-    Ok(pixels * activation_bytes_per_pixel(cfg.model) * cfg.width.max(0.125) + params * 4.0 * 4.0)
+    Ok(
+        pixels * cfg.model.architecture().activation_bytes_per_pixel() * cfg.width.max(0.125)
+            + params * 4.0 * 4.0,
+    )
 }
 
 /// The memory available to this process (bytes): `MemAvailable` of `/proc/meminfo`, lowered by a cgroup
@@ -571,7 +565,7 @@ pub fn check_memory(cfg: &TrainConfig) -> Result<()> {
             batch: cfg.batch,
             height: cfg.input_height,
             width: cfg.input_width,
-            model: cfg.model,
+            model: cfg.model.to_string(),
             multiplier: cfg.width,
         });
     }

@@ -240,25 +240,25 @@ fn shape_check(kind: ModelKind, width: f64, h: usize, w: usize) {
 
 #[test]
 fn shapes_at_256x320_width_0125() {
-    for kind in [ModelKind::Ternausnet11, ModelKind::Rasnet, ModelKind::Dual] {
+    for kind in [ModelKind::TERNAUSNET11, ModelKind::RASNET, ModelKind::DUAL] {
         shape_check(kind, 0.125, 256, 320);
     }
 }
 
 #[test]
 fn shapes_at_256x320_width_1() {
-    for kind in [ModelKind::Ternausnet11, ModelKind::Rasnet, ModelKind::Dual] {
+    for kind in [ModelKind::TERNAUSNET11, ModelKind::RASNET, ModelKind::DUAL] {
         shape_check(kind, 1.0, 256, 320);
     }
 }
 
 #[test]
 fn encoder_stage_shapes_at_256x320() {
-    let net = Network::new(ModelKind::Rasnet, Width::FULL, 0).unwrap();
+    let net = Network::new(ModelKind::RASNET, Width::FULL, 0).unwrap();
     let enc = net.resnet50_encoder().unwrap();
     assert_eq!(enc.stem_channels, 64);
     assert_eq!(enc.layer_channels, [256, 512, 1024, 2048]);
-    let net = Network::new(ModelKind::Dual, Width::new(0.125).unwrap(), 0).unwrap();
+    let net = Network::new(ModelKind::DUAL, Width::new(0.125).unwrap(), 0).unwrap();
     let x = Tensor::zeros((1, 3, 256, 320), DType::F32, &Device::Cpu).unwrap();
     let f = net
         .resnet50_encoder()
@@ -276,7 +276,7 @@ fn encoder_stage_shapes_at_256x320() {
             vec![1, 256, 8, 10]
         ]
     );
-    let net = Network::new(ModelKind::Ternausnet11, Width::new(0.125).unwrap(), 0).unwrap();
+    let net = Network::new(ModelKind::TERNAUSNET11, Width::new(0.125).unwrap(), 0).unwrap();
     let s = net.vgg11_encoder().unwrap().forward(&x).unwrap();
     let dims: Vec<Vec<usize>> = s.iter().map(|t| t.dims().to_vec()).collect();
     assert_eq!(
@@ -305,7 +305,7 @@ fn dual_config_is_the_documented_one() {
 
 #[test]
 fn sizes_not_divisible_by_32_are_a_clear_error() {
-    let net = Network::new(ModelKind::Ternausnet11, Width::new(0.125).unwrap(), 0).unwrap();
+    let net = Network::new(ModelKind::TERNAUSNET11, Width::new(0.125).unwrap(), 0).unwrap();
     let x = Tensor::zeros((1, 3, 100, 96), DType::F32, &Device::Cpu).unwrap();
     let err = net.forward_t(&x, None, false).unwrap_err();
     assert!(
@@ -324,9 +324,9 @@ fn sizes_not_divisible_by_32_are_a_clear_error() {
 #[test]
 fn same_seed_same_weights() {
     let w = Width::new(0.125).unwrap();
-    let a = Network::new(ModelKind::Rasnet, w, 7).unwrap();
-    let b = Network::new(ModelKind::Rasnet, w, 7).unwrap();
-    let c = Network::new(ModelKind::Rasnet, w, 8).unwrap();
+    let a = Network::new(ModelKind::RASNET, w, 7).unwrap();
+    let b = Network::new(ModelKind::RASNET, w, 7).unwrap();
+    let c = Network::new(ModelKind::RASNET, w, 8).unwrap();
     let key = "encoder.layer2.0.conv2.weight";
     let get = |n: &Network| -> Vec<f32> {
         n.varmap().data().lock().unwrap()[key]
@@ -378,7 +378,7 @@ fn toy_samples(n: usize, h: u32, w: u32, seed: u64) -> Vec<kinseg_model::Sample>
 fn tiny_network_overfits_a_few_samples() {
     let samples = toy_samples(4, 64, 64, 3);
     let cfg = kinseg_model::TrainConfig {
-        model: ModelKind::Ternausnet11,
+        model: ModelKind::TERNAUSNET11,
         width: 0.125,
         input_height: 64,
         input_width: 64,
@@ -412,7 +412,7 @@ fn checkpoints_round_trip_and_refuse_bad_files() {
     let dir = tempfile::tempdir().unwrap();
     let samples = toy_samples(2, 64, 64, 4);
     let cfg = kinseg_model::TrainConfig {
-        model: ModelKind::Rasnet,
+        model: ModelKind::RASNET,
         width: 0.125,
         input_height: 64,
         input_width: 64,
@@ -424,7 +424,7 @@ fn checkpoints_round_trip_and_refuse_bad_files() {
     kinseg_model::train(&cfg, &samples, &samples, dir.path(), false, &mut |_| {}).unwrap();
     let best = dir.path().join("best.safetensors");
     let (net, meta) = kinseg_model::load_checkpoint(&best, None).unwrap();
-    assert_eq!(meta.model, ModelKind::Rasnet);
+    assert_eq!(meta.model, ModelKind::RASNET);
     assert_eq!(
         (meta.input_height, meta.input_width, meta.epoch),
         (64, 64, 0)
@@ -435,22 +435,27 @@ fn checkpoints_round_trip_and_refuse_bad_files() {
     assert_eq!(p[0].dimensions(), (64, 64));
 
     // Another kind asked for.
-    let err = kinseg_model::load_checkpoint(&best, Some(ModelKind::Dual)).unwrap_err();
+    let err = kinseg_model::load_checkpoint(&best, Some(ModelKind::DUAL)).unwrap_err();
     assert!(
         err.to_string().contains("rasnet checkpoint, not dual"),
         "{err}"
     );
-    // Sidecar claims another kind than the weights.
+    // The header's metadata wins over a sidecar that claims another kind.
     let other = dir.path().join("other.safetensors");
     std::fs::copy(&best, &other).unwrap();
     let mut m = meta.clone();
-    m.model = ModelKind::Ternausnet11;
+    m.model = ModelKind::TERNAUSNET11;
     std::fs::write(
         dir.path().join("other.json"),
         serde_json::to_string(&m).unwrap(),
     )
     .unwrap();
-    let err = kinseg_model::load_checkpoint(&other, None).unwrap_err();
+    let (_, read) = kinseg_model::load_checkpoint(&other, None).unwrap();
+    assert_eq!(read, meta);
+    // Metadata that claims another kind than the weights.
+    let liar = dir.path().join("liar.safetensors");
+    kinseg_model::save_checkpoint(&net, &m, &liar).unwrap();
+    let err = kinseg_model::load_checkpoint(&liar, None).unwrap_err();
     assert!(err.to_string().contains("another model kind"), "{err}");
     // Truncated.
     let bytes = std::fs::read(&best).unwrap();
@@ -459,16 +464,11 @@ fn checkpoints_round_trip_and_refuse_bad_files() {
     std::fs::copy(dir.path().join("best.json"), dir.path().join("cut.json")).unwrap();
     let err = kinseg_model::load_checkpoint(&cut, None).unwrap_err();
     assert!(matches!(err, ModelError::BadFile { .. }), "{err}");
-    // Wrong width in the sidecar: shapes differ, named with the key.
+    // Wrong width in the metadata: shapes differ, named with the key.
     let mut m = meta.clone();
     m.width = 0.25;
     let wide = dir.path().join("wide.safetensors");
-    std::fs::copy(&best, &wide).unwrap();
-    std::fs::write(
-        dir.path().join("wide.json"),
-        serde_json::to_string(&m).unwrap(),
-    )
-    .unwrap();
+    kinseg_model::save_checkpoint(&net, &m, &wide).unwrap();
     let err = kinseg_model::load_checkpoint(&wide, None).unwrap_err();
     assert!(matches!(err, ModelError::ShapeMismatch { .. }), "{err}");
     assert!(err.to_string().contains("weight \""), "{err}");
@@ -482,7 +482,7 @@ fn checkpoints_round_trip_and_refuse_bad_files() {
     assert_eq!(s.epochs_done, 2);
     // Resume with another kind: refused.
     let cfg3 = kinseg_model::TrainConfig {
-        model: ModelKind::Dual,
+        model: ModelKind::DUAL,
         epochs: 3,
         ..cfg
     };
@@ -564,18 +564,18 @@ fn encoder_weights_load_into_networks_and_bad_files_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let w = Width::new(0.125).unwrap();
     // ResNet-50 weights (with a `module.` prefix) into RASNet at the same width.
-    let net = Network::new(ModelKind::Rasnet, w, 0).unwrap();
+    let net = Network::new(ModelKind::RASNET, w, 0).unwrap();
     let n =
         kinseg_model::load_encoder_weights(&net, &fixture("resnet50_weights.safetensors")).unwrap();
     // 53 convolution weights and 53 batch norms × (weight, bias, running mean, running variance).
     assert_eq!(n, 53 + 53 * 4);
-    let vgg = Network::new(ModelKind::Ternausnet11, w, 0).unwrap();
+    let vgg = Network::new(ModelKind::TERNAUSNET11, w, 0).unwrap();
     assert_eq!(
         kinseg_model::load_encoder_weights(&vgg, &fixture("vgg11_weights.safetensors")).unwrap(),
         16
     );
     // Wrong width: a shape mismatch naming the key and both shapes; nothing set.
-    let wide = Network::new(ModelKind::Ternausnet11, Width::new(0.25).unwrap(), 0).unwrap();
+    let wide = Network::new(ModelKind::TERNAUSNET11, Width::new(0.25).unwrap(), 0).unwrap();
     let before: Vec<f32> = wide.varmap().data().lock().unwrap()["encoder.features.0.weight"]
         .flatten_all()
         .unwrap()
@@ -617,7 +617,7 @@ fn encoder_weights_load_into_networks_and_bad_files_are_refused() {
 fn training_is_deterministic_and_honours_the_time_budget() {
     let samples = toy_samples(4, 64, 64, 6);
     let cfg = kinseg_model::TrainConfig {
-        model: ModelKind::Rasnet,
+        model: ModelKind::RASNET,
         width: 0.125,
         input_height: 64,
         input_width: 64,

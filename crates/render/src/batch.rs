@@ -1,11 +1,11 @@
-//! Rendering many time steps in parallel (rayon across frames, one [`Rasteriser`] per worker thread).
+//! Rendering many time steps in parallel (rayon across frames, one [`MaskRenderer`] per worker thread).
 
 use image::{GrayImage, ImageBuffer, Luma};
 use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::error::Result;
-use crate::raster::{MaskRenderer, RasterOptions, Rasteriser, RenderTarget};
+use crate::raster::{MaskRenderer, RenderTarget};
 use crate::scene::Scene;
 
 /// Depth image (m, 0 = no tool).
@@ -53,11 +53,12 @@ impl RenderedFrame {
 }
 
 /// Renders time steps `0 .. num_steps` in parallel: `scene_at(step, &mut scene)` fills the scene of a step and
-/// `consume(step, &frame)` takes the result (e.g. writes it). Each worker thread owns one rasteriser, scene and
-/// frame, reused across its steps. Output depends only on the step, never on scheduling. The first error stops
-/// the run and is returned.
-pub fn render_steps_par<S, C>(
-    options: &RasterOptions,
+/// `consume(step, &frame)` takes the result (e.g. writes it). Each worker thread owns one renderer (made by
+/// `make_renderer`, e.g. `|| Rasteriser::new(options)`), scene and frame, reused across its steps. Output depends
+/// only on the step, never on scheduling (for renderers whose output depends only on the scene, as the
+/// [`crate::Rasteriser`]'s does). The first error stops the run and is returned.
+pub fn render_steps_par<R, F, S, C>(
+    make_renderer: F,
     camera: &Camera,
     outputs: Outputs,
     num_steps: usize,
@@ -65,20 +66,29 @@ pub fn render_steps_par<S, C>(
     consume: C,
 ) -> Result<()>
 where
+    R: MaskRenderer,
+    F: Fn() -> Result<R> + Sync,
     S: Fn(usize, &mut Scene) -> Result<()> + Sync,
     C: Fn(usize, &RenderedFrame) -> Result<()> + Sync,
 {
-    options.validate()?;
     camera.validate("camera")?;
+    // A renderer that cannot be made fails here, before any step, with its own error.
+    drop(make_renderer()?);
     (0..num_steps).into_par_iter().try_for_each_init(
         || {
             (
-                Rasteriser::with_checked_options(*options),
+                make_renderer().ok(),
                 Scene::default(),
                 RenderedFrame::new(camera, outputs),
             )
         },
         |(renderer, scene, frame), step| -> Result<()> {
+            // A worker whose renderer could not be made tries again, and fails with the factory's error.
+            let made = match renderer.take() {
+                Some(r) => r,
+                None => make_renderer()?,
+            };
+            let renderer = renderer.insert(made);
             scene_at(step, scene)?;
             renderer.render(scene, camera, &mut frame.target())?;
             consume(step, frame)

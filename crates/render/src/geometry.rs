@@ -2,7 +2,7 @@
 //!
 //! The procedural Large Needle Driver (SPEC §3) is built from parry3d primitives (cylinder, cuboid, capsule,
 //! convex hull), triangulated once in its DH frame. parry3d 0.31 speaks glam (`glamx`, f32); the conversion to
-//! nalgebra `f64` lives in one place, [`from_parry`]. User meshes (STL/OBJ/DAE) come through
+//! nalgebra `f64` lives in one place, `from_parry`. User meshes (STL/OBJ/DAE) come through
 //! [`crate::tool_file`].
 //!
 //! Every part's mesh is welded (exactly coincident vertices merged) and, when it is *closed* (every edge shared by
@@ -287,7 +287,7 @@ impl TriMesh {
 }
 
 /// The one place where parry3d's glam (f32) meshes become nalgebra (f64) meshes, placed by `pose`.
-pub fn from_parry(
+pub(crate) fn from_parry(
     vertices: &[ParryVector],
     triangles: Vec<[u32; 3]>,
     pose: &Isometry3<f64>,

@@ -36,7 +36,7 @@ pub use camera::{Camera, Distortion, StereoView};
 pub use error::{RenderError, Result};
 pub use geometry::{AttachFrame, LndGeometry, Part, PartLabel, ToolModel, TriMesh};
 pub use raster::{Downsample, MaskRenderer, RasterOptions, Rasteriser, RenderTarget};
-pub use scene::{Scene, SceneBuilder, SceneTool};
+pub use scene::{psm_arms, Scene, SceneBuilder, SceneTool, ECM_ARM};
 pub use tool_file::load_mesh;
 pub use urdf::{
     instrument_links, label_for_link, parse_link_selection, urdf_tool_model, LinkSelection,

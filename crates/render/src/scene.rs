@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use kinseg_kinematics::{ArmKinematics, PsmFrames, Rig};
+use kinseg_kinematics::{ArmKind, ArmKinematics, KinematicSource, KinematicsError, PsmFrames, Rig};
 use nalgebra::Isometry3;
 
 use crate::camera::{Camera, StereoView};
@@ -36,6 +36,18 @@ impl SceneTool {
 pub struct Scene {
     /// The tools, drawn in this order (later tools win depth ties).
     pub tools: Vec<SceneTool>,
+}
+
+/// The arm name whose joint values move the camera in [`SceneBuilder::build_step_into`].
+pub const ECM_ARM: &str = "ECM";
+
+/// The PSMs of `source` (arm names of kind [`ArmKind::Psm`]: `PSM1`, `psm2`, …), in the source's order.
+pub fn psm_arms(source: &dyn KinematicSource) -> Vec<String> {
+    source
+        .arm_names()
+        .into_iter()
+        .filter(|a| ArmKind::of_arm_name(a) == Some(ArmKind::Psm))
+        .collect()
 }
 
 /// Builds scenes from joint values: PSM forward kinematics, the rig's arm placement (in the OpenCV camera frame,
@@ -93,6 +105,43 @@ impl SceneBuilder {
         let mut scene = Scene::default();
         self.build_into(arms, ecm_q, &mut scene)?;
         Ok(scene)
+    }
+
+    /// The scene of time step `step` of `source` into an existing scene: the tools of `arms` (in this order,
+    /// see [`psm_arms`]) at their joint values of that step; the camera moved by the source's `ECM` arm when it
+    /// has one (else where the rig puts it). Fails when an arm has no values at `step` or the ECM's are not 4.
+    pub fn build_step_into(
+        &self,
+        source: &dyn KinematicSource,
+        step: usize,
+        arms: &[&str],
+        scene: &mut Scene,
+    ) -> Result<()> {
+        let missing = |arm: &str| KinematicsError::Invalid {
+            location: format!("{arm} at time step {}", step + 1),
+            message: format!(
+                "no joint values (the source has {} time steps of {})",
+                source.num_steps(),
+                source.arm_names().join(", ")
+            ),
+        };
+        let mut qs: Vec<(&str, &[f64])> = Vec::with_capacity(arms.len());
+        for &arm in arms {
+            qs.push((arm, source.joints(arm, step).ok_or_else(|| missing(arm))?));
+        }
+        let ecm_q = match source.joints(ECM_ARM, step) {
+            Some(q) => Some(
+                <[f64; 4]>::try_from(q).map_err(|_| KinematicsError::Invalid {
+                    location: format!("{ECM_ARM} at time step {}", step + 1),
+                    message: format!("{} joint values, expected 4", q.len()),
+                })?,
+            ),
+            None if source.arm_names().iter().any(|a| a == ECM_ARM) => {
+                return Err(missing(ECM_ARM).into())
+            }
+            None => None,
+        };
+        self.build_into(&qs, ecm_q.as_ref(), scene)
     }
 
     /// [`SceneBuilder::build`] into an existing scene, reusing its buffers.

@@ -220,7 +220,7 @@ pub struct UrdfToolOptions {
 /// A URDF arm with the geometry of its chosen links: what `kinseg render --urdf` and `kinseg synth --urdf` draw.
 #[derive(Debug, Clone)]
 pub struct UrdfTool {
-    /// The kinematics, placed as the DH chain is ([`UrdfArm::aligned_to_dh`]).
+    /// The kinematics, placed as the DH chain is ([`kinseg_kinematics::UrdfArm::aligned_to_dh`]).
     pub arm: kinseg_kinematics::UrdfArm,
     /// The chosen links' visuals.
     pub model: std::sync::Arc<ToolModel>,

@@ -7,5 +7,6 @@ mod ingest;
 mod manifest;
 mod no_panic;
 mod preprocess;
+mod sim_masks;
 mod smoke;
 mod synth;

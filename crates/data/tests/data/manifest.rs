@@ -184,7 +184,8 @@ fn user_manifests_map_frame_names_to_mask_names() {
     assert_eq!(names, ["img_7", "img_9", "img_10"]);
     assert!(ds.videos[0].frames[2].ground_truth[0].ends_with("img_10_mask.png"));
     assert_eq!(natural_cmp("frame2", "frame10"), std::cmp::Ordering::Less);
-    assert_eq!(natural_cmp("a007", "a7"), std::cmp::Ordering::Greater);
+    // Equal numbers: the plain string order decides ('0' < '7'), the one rule of kinseg-io.
+    assert_eq!(natural_cmp("a007", "a7"), std::cmp::Ordering::Less);
 }
 
 #[test]

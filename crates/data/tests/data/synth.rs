@@ -1,7 +1,7 @@
 //! The synthetic dataset: splits, determinism, a valid manifest, and simulated masks that are informative but
 //! misaligned.
 
-use kinseg_data::{generate, split_counts, Dataset, Split, SynthConfig, SynthJob};
+use kinseg_data::{generate, split_counts, Dataset, Shard, Split, SynthConfig, SynthJob};
 
 fn small(seed: u64) -> SynthConfig {
     SynthConfig {
@@ -169,8 +169,7 @@ fn shards_and_resumes_give_the_uninterrupted_dataset() {
         sharded.path(),
         &cfg,
         SynthJob {
-            shard_index: 1,
-            num_shards: 2,
+            shard: Shard::new(1, 2).unwrap(),
             skip_existing: false,
         },
         &|| {},
@@ -186,8 +185,7 @@ fn shards_and_resumes_give_the_uninterrupted_dataset() {
         sharded.path(),
         &cfg,
         SynthJob {
-            shard_index: 0,
-            num_shards: 2,
+            shard: Shard::new(0, 2).unwrap(),
             skip_existing: false,
         },
         &|| {},
@@ -198,8 +196,7 @@ fn shards_and_resumes_give_the_uninterrupted_dataset() {
         sharded.path(),
         &cfg,
         SynthJob {
-            shard_index: 0,
-            num_shards: 2,
+            shard: Shard::new(0, 2).unwrap(),
             skip_existing: true,
         },
         &|| {},
@@ -222,8 +219,7 @@ fn shards_and_resumes_give_the_uninterrupted_dataset() {
         sharded.path(),
         &cfg,
         SynthJob {
-            shard_index: 2,
-            num_shards: 2,
+            shard: Shard { index: 2, count: 2 },
             skip_existing: false
         },
         &|| {}

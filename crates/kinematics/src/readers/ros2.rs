@@ -76,7 +76,8 @@ pub(crate) fn folder_storage(dir: &Path) -> Result<Vec<Storage>> {
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_file())
             .collect();
-        files.sort();
+        // Split bags are numbered without padding (`x_0.mcap`, …, `x_10.mcap`): the natural order is theirs.
+        kinseg_io::sort_natural(&mut files);
         let storage: Vec<Storage> = files
             .into_iter()
             .filter_map(|p| match ext_of(&p).as_deref() {
@@ -727,4 +728,40 @@ fn sqlite_visit(
         visit(topic, *enc, bytes, record_ns)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_storage_files_without_metadata_come_in_their_numbered_order() {
+        let dir = std::env::temp_dir().join(format!("kinseg-ros2-order-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        for name in [
+            "run_10.mcap",
+            "run_2.mcap",
+            "run_0.mcap",
+            "notes.txt",
+            "run_1.db3",
+        ] {
+            std::fs::write(dir.join(name), b"").expect("temp file");
+        }
+        let names: Vec<String> = folder_storage(&dir)
+            .expect("a bag folder")
+            .iter()
+            .map(|s| match s {
+                Storage::Mcap(p) | Storage::Sqlite(p) => p
+                    .file_name()
+                    .expect("a file")
+                    .to_string_lossy()
+                    .into_owned(),
+            })
+            .collect();
+        std::fs::remove_dir_all(&dir).expect("cleanup");
+        assert_eq!(
+            names,
+            ["run_0.mcap", "run_1.db3", "run_2.mcap", "run_10.mcap"]
+        );
+    }
 }

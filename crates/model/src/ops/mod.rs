@@ -5,9 +5,9 @@
 //! - [`conv`]: convolution and transposed convolution (forward, input, weight and bias gradients) as packed
 //!   im2col / col2im around the `gemm` crate's matrix multiply (AVX2/FMA or AVX-512 chosen at run time), 1×1
 //!   stride-1 convolutions as a plain matrix multiply, bias and ReLU fused into the output pass.
-//! - [`norm`]: batch norm (train mode: batch statistics, exact backward; eval mode: running statistics) fused
+//! - `norm`: batch norm (train mode: batch statistics, exact backward; eval mode: running statistics) fused
 //!   with an optional residual addition and ReLU.
-//! - [`pool`]: max-pooling with PyTorch's −∞ padding and gradient (to the first maximum of each window).
+//! - `pool`: max-pooling with PyTorch's −∞ padding and gradient (to the first maximum of each window).
 //!
 //! Every op works on f32 and f64 CPU tensors (f64 so that the finite-difference tests run through the same
 //! kernels) and is deterministic: every reduction has a fixed order, independent of the thread count. The
@@ -15,10 +15,8 @@
 //! kernels, so CUDA builds are unchanged.
 
 pub mod conv;
-pub mod norm;
-pub mod pool;
-#[cfg(test)]
-mod tests;
+pub(crate) mod norm;
+pub(crate) mod pool;
 
 use std::borrow::Cow;
 use std::sync::Mutex;
@@ -27,13 +25,9 @@ use candle_core::{CpuStorage, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 
 /// The element types the kernels support (f32 and f64).
-pub trait Real: WithDType + Default {
+pub(crate) trait Real: WithDType + Default {
     /// The scratch-buffer pool of this type.
     fn pool() -> &'static Mutex<Vec<Vec<Self>>>;
-    /// Largest of two values.
-    fn max_of(self, other: Self) -> Self;
-    /// The square root.
-    fn sqrt_of(self) -> Self;
 }
 
 static POOL_F32: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
@@ -43,23 +37,11 @@ impl Real for f32 {
     fn pool() -> &'static Mutex<Vec<Vec<Self>>> {
         &POOL_F32
     }
-    fn max_of(self, other: Self) -> Self {
-        self.max(other)
-    }
-    fn sqrt_of(self) -> Self {
-        self.sqrt()
-    }
 }
 
 impl Real for f64 {
     fn pool() -> &'static Mutex<Vec<Vec<Self>>> {
         &POOL_F64
-    }
-    fn max_of(self, other: Self) -> Self {
-        self.max(other)
-    }
-    fn sqrt_of(self) -> Self {
-        self.sqrt()
     }
 }
 
@@ -178,16 +160,16 @@ pub(crate) fn with_cpu_elems<T: Real, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) 
 
 /// The environment variable that, set to `1` at start-up, makes the layers use candle's own kernels on the
 /// CPU too (for comparisons: `KINSEG_CANDLE_KERNELS=1 kinseg bench …` measures candle 0.11.1 alone).
-pub const CANDLE_KERNELS_ENV: &str = "KINSEG_CANDLE_KERNELS";
+pub(crate) const CANDLE_KERNELS_ENV: &str = "KINSEG_CANDLE_KERNELS";
 
 /// Whether the fast kernels are enabled (unless [`CANDLE_KERNELS_ENV`] is `1`; read once).
-pub fn enabled() -> bool {
+pub(crate) fn enabled() -> bool {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *ON.get_or_init(|| std::env::var(CANDLE_KERNELS_ENV).map_or(true, |v| v != "1"))
 }
 
 /// Whether the fast kernels handle this tensor: enabled, on the CPU, f32 or f64.
-pub fn supported(t: &Tensor) -> bool {
+pub(crate) fn supported(t: &Tensor) -> bool {
     t.device().is_cpu()
         && matches!(t.dtype(), candle_core::DType::F32 | candle_core::DType::F64)
         && enabled()

@@ -77,7 +77,7 @@ fn dot_centered<T: Real>(g: &[T], x: &[T], mu: f64) -> f64 {
 }
 
 /// Per-channel batch mean and biased variance of an N×C×H×W (or N×C) CPU tensor, and the count per channel.
-pub fn batch_stats(x: &Tensor) -> Result<(Vec<f64>, Vec<f64>, usize)> {
+pub(crate) fn batch_stats(x: &Tensor) -> Result<(Vec<f64>, Vec<f64>, usize)> {
     let (n, c, plane) = nchw(x.dims())?;
     let (m, v) = match x.dtype() {
         DType::F32 => with_cpu_elems::<f32, _>(x, |s| stats_of(s, n, c, plane))?,
@@ -89,7 +89,7 @@ pub fn batch_stats(x: &Tensor) -> Result<(Vec<f64>, Vec<f64>, usize)> {
 
 /// The fused batch-norm op: `(x, [γ; β])` or `(x, [γ; β], residual)`.
 #[derive(Debug, Clone)]
-pub struct BnOp {
+pub(crate) struct BnOp {
     /// Batch statistics (exact backward through them) rather than running ones.
     pub train: bool,
     /// Apply ReLU to the output.
@@ -384,7 +384,12 @@ impl CustomOp2 for BnInputGrad {
 }
 
 /// Applies the fused batch norm: `relu?(γ·(x − mean)·invstd + β + residual)`, `gb = [γ; β]`.
-pub fn batch_norm(x: &Tensor, gb: &Tensor, residual: Option<&Tensor>, op: BnOp) -> Result<Tensor> {
+pub(crate) fn batch_norm(
+    x: &Tensor,
+    gb: &Tensor,
+    residual: Option<&Tensor>,
+    op: BnOp,
+) -> Result<Tensor> {
     match residual {
         Some(r) => x.apply_op3(gb, r, op),
         None => x.apply_op2(gb, op),

@@ -10,7 +10,7 @@ use super::{elems, out, Real, PAR_MIN};
 
 /// The max-pool op (`k`, `stride`, `pad`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MaxPool {
+pub(crate) struct MaxPool {
     /// Window size.
     pub k: usize,
     /// Stride.
@@ -173,6 +173,6 @@ impl CustomOp2 for MaxPoolGrad {
 }
 
 /// Max-pools an N×C×H×W f32/f64 CPU tensor (differentiable).
-pub fn max_pool(x: &Tensor, k: usize, stride: usize, pad: usize) -> Result<Tensor> {
+pub(crate) fn max_pool(x: &Tensor, k: usize, stride: usize, pad: usize) -> Result<Tensor> {
     x.apply_op1(MaxPool { k, stride, pad })
 }

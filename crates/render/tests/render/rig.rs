@@ -257,7 +257,7 @@ fn boxed_renderer_and_parallel_steps_match_serial() {
         .collect();
     let got = Mutex::new(vec![None; 12]);
     render_steps_par(
-        &RasterOptions::default(),
+        || Rasteriser::new(RasterOptions::default()),
         &camera,
         Outputs::default(),
         12,
@@ -274,4 +274,74 @@ fn boxed_renderer_and_parallel_steps_match_serial() {
     for (k, (e, g)) in expected.iter().zip(got.into_inner().unwrap()).enumerate() {
         assert_eq!(Some(e), g.as_ref(), "step {k}");
     }
+}
+
+#[test]
+fn scenes_from_a_kinematic_source_match_the_joint_pairs() {
+    use kinseg_kinematics::{ArmKind, JointTrajectory, Recording};
+    use kinseg_render::{psm_arms, Scene};
+    // Two PSMs and a moving ECM over 3 steps; the scene of each step must be the one built from the same values
+    // handed over as raw pairs (the ECM as `ecm_q`).
+    let psm1: Vec<f64> = (0..3)
+        .flat_map(|k| [0.7 + 0.02 * k as f64, 0.0, 0.15, 0.1, 0.0, 0.0, 0.3])
+        .collect();
+    let psm2: Vec<f64> = (0..3)
+        .flat_map(|k| [-0.6, 0.05 * k as f64, 0.14, 0.0, 0.1, 0.0, 0.2])
+        .collect();
+    let ecm: Vec<f64> = (0..3)
+        .flat_map(|k| [0.01 * k as f64, -0.02, 0.0, 0.0])
+        .collect();
+    let mut rec = Recording::new();
+    rec.insert(
+        "PSM2",
+        JointTrajectory::new(ArmKind::Psm, "psm2", 7, psm2.clone(), None).unwrap(),
+    )
+    .unwrap();
+    rec.insert(
+        "PSM1",
+        JointTrajectory::new(ArmKind::Psm, "psm1", 7, psm1.clone(), None).unwrap(),
+    )
+    .unwrap();
+    rec.insert(
+        "ECM",
+        JointTrajectory::new(ArmKind::Ecm, "ecm", 4, ecm.clone(), None).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(psm_arms(&rec), vec!["PSM1".to_string(), "PSM2".to_string()]);
+    let b = builder();
+    let camera = Camera::default().resized(160, 128).unwrap();
+    let mut r = Rasteriser::new(RasterOptions::default()).unwrap();
+    let mut scene = Scene::default();
+    for k in 0..3 {
+        b.build_step_into(&rec, k, &["PSM1", "PSM2"], &mut scene)
+            .unwrap();
+        let e: [f64; 4] = ecm[4 * k..4 * k + 4].try_into().unwrap();
+        let pairs = b
+            .build(
+                &[
+                    ("PSM1", &psm1[7 * k..7 * k + 7]),
+                    ("PSM2", &psm2[7 * k..7 * k + 7]),
+                ],
+                Some(&e),
+            )
+            .unwrap();
+        assert_eq!(scene.tools.len(), 2);
+        for (a, p) in scene.tools.iter().zip(&pairs.tools) {
+            assert_eq!(a.frames.links, p.frames.links, "step {k}");
+            assert_eq!(a.frames.blades, p.frames.blades, "step {k}");
+        }
+        assert_eq!(
+            r.render_mask(&scene, &camera).unwrap(),
+            r.render_mask(&pairs, &camera).unwrap()
+        );
+    }
+    // A step past the end names the arm and the step.
+    let err = b
+        .build_step_into(&rec, 3, &["PSM1"], &mut scene)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("PSM1 at time step 4") && err.contains("3 time steps"),
+        "{err}"
+    );
 }

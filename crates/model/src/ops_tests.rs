@@ -10,9 +10,9 @@ use candle_nn::{VarBuilder, VarMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::conv::{conv, ConvGeom, ConvKind, ConvSpec, Job, Kernel, CHUNK_ELEMS};
-use super::pool::max_pool;
 use crate::layers::batch_norm;
+use crate::ops::conv::{conv, ConvGeom, ConvKind, ConvSpec, Job, Kernel, CHUNK_ELEMS};
+use crate::ops::pool::max_pool;
 
 fn fixtures() -> HashMap<String, Tensor> {
     let p =

@@ -1,0 +1,410 @@
+//! The raw CPU kernels of the convolution (no candle, no autograd): the geometry ([`ConvGeom`]), packed
+//! im2col / col2im, the three GEMM kernels ([`conv_forward`], [`conv_backward_input`],
+//! [`conv_backward_weight`]), the fused bias + ReLU and the bias gradient's channel sums.
+
+use candle_core::Result;
+use rayon::prelude::*;
+
+use crate::ops::{matmul, Mat, Real, Scratch, PAR_MIN};
+
+/// Elements of one im2col chunk (4 MiB of f32).
+pub(crate) const CHUNK_ELEMS: usize = 1 << 20;
+
+/// The geometry of a convolution (square kernel, same stride and padding along both axes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConvGeom {
+    /// Batch size.
+    pub n: usize,
+    /// Input channels.
+    pub cin: usize,
+    /// Input height.
+    pub h: usize,
+    /// Input width.
+    pub w: usize,
+    /// Output channels.
+    pub cout: usize,
+    /// Kernel size.
+    pub k: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Zero padding on every side.
+    pub pad: usize,
+    /// Output height, `(h + 2·pad − k) / stride + 1`.
+    pub ho: usize,
+    /// Output width.
+    pub wo: usize,
+}
+
+impl ConvGeom {
+    /// The geometry of a convolution of an n×cin×h×w input with a cout×cin×k×k kernel.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        n: usize,
+        cin: usize,
+        h: usize,
+        w: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        pad: usize,
+    ) -> Result<Self> {
+        if k == 0 || stride == 0 || h + 2 * pad < k || w + 2 * pad < k {
+            candle_core::bail!(
+                "conv: kernel {k}, stride {stride}, padding {pad} do not fit a {h}×{w} input"
+            );
+        }
+        Ok(Self {
+            n,
+            cin,
+            h,
+            w,
+            cout,
+            k,
+            stride,
+            pad,
+            ho: (h + 2 * pad - k) / stride + 1,
+            wo: (w + 2 * pad - k) / stride + 1,
+        })
+    }
+
+    fn kdim(&self) -> usize {
+        self.cin * self.k * self.k
+    }
+
+    fn pointwise(&self) -> bool {
+        self.k == 1 && self.stride == 1 && self.pad == 0
+    }
+
+    fn rows_per_chunk(&self) -> usize {
+        (CHUNK_ELEMS / (self.kdim() * self.wo).max(1)).clamp(1, self.ho.max(1))
+    }
+
+    /// Input, output and weight element counts.
+    pub fn sizes(&self) -> (usize, usize, usize) {
+        (
+            self.n * self.cin * self.h * self.w,
+            self.n * self.cout * self.ho * self.wo,
+            self.cout * self.kdim(),
+        )
+    }
+}
+
+/// Output columns `ox` whose input column `ox·s + kx − p` lies in `[0, w)`.
+fn valid_cols(kx: usize, g: &ConvGeom) -> (usize, usize) {
+    let (s, p) = (g.stride, g.pad);
+    let lo = if kx >= p { 0 } else { (p - kx).div_ceil(s) };
+    let hi = if g.w + p > kx {
+        ((g.w + p - kx - 1) / s + 1).min(g.wo)
+    } else {
+        0
+    };
+    (lo.min(g.wo), hi.max(lo.min(g.wo)))
+}
+
+/// Fills `col` (kdim × t, t = (oy1 − oy0)·wo) with the patches of output rows `oy0..oy1` of one image.
+fn im2col<T: Real>(g: &ConvGeom, x: &[T], oy0: usize, oy1: usize, col: &mut [T]) {
+    let t = (oy1 - oy0) * g.wo;
+    let kk = g.k * g.k;
+    let plane = g.h * g.w;
+    col.par_chunks_mut(kk * t)
+        .zip(x.par_chunks(plane))
+        .for_each(|(cc, xc)| {
+            for ky in 0..g.k {
+                for kx in 0..g.k {
+                    let row = &mut cc[(ky * g.k + kx) * t..][..t];
+                    let (lo, hi) = valid_cols(kx, g);
+                    for oy in oy0..oy1 {
+                        let dst = &mut row[(oy - oy0) * g.wo..][..g.wo];
+                        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
+                        if iy < 0 || iy as usize >= g.h {
+                            dst.fill(T::zero());
+                            continue;
+                        }
+                        let src = &xc[iy as usize * g.w..][..g.w];
+                        dst[..lo].fill(T::zero());
+                        dst[hi..].fill(T::zero());
+                        if lo < hi {
+                            let ix0 = lo * g.stride + kx - g.pad;
+                            if g.stride == 1 {
+                                dst[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
+                            } else {
+                                for (d, s) in dst[lo..hi]
+                                    .iter_mut()
+                                    .zip(src[ix0..].iter().step_by(g.stride))
+                                {
+                                    *d = *s;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// Adds the patches in `col` (kdim × t, output rows `oy0..oy1`) back into one image's input gradient.
+fn col2im<T: Real>(g: &ConvGeom, col: &[T], oy0: usize, oy1: usize, dx: &mut [T]) {
+    let t = (oy1 - oy0) * g.wo;
+    let kk = g.k * g.k;
+    let plane = g.h * g.w;
+    dx.par_chunks_mut(plane)
+        .zip(col.par_chunks(kk * t))
+        .for_each(|(xc, cc)| {
+            for ky in 0..g.k {
+                for kx in 0..g.k {
+                    let row = &cc[(ky * g.k + kx) * t..][..t];
+                    let (lo, hi) = valid_cols(kx, g);
+                    if lo >= hi {
+                        continue;
+                    }
+                    for oy in oy0..oy1 {
+                        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
+                        if iy < 0 || iy as usize >= g.h {
+                            continue;
+                        }
+                        let src = &row[(oy - oy0) * g.wo..][lo..hi];
+                        let dst = &mut xc[iy as usize * g.w..][..g.w];
+                        let ix0 = lo * g.stride + kx - g.pad;
+                        if g.stride == 1 {
+                            for (d, s) in dst[ix0..ix0 + (hi - lo)].iter_mut().zip(src) {
+                                *d += *s;
+                            }
+                        } else {
+                            for (d, s) in dst[ix0..].iter_mut().step_by(g.stride).zip(src) {
+                                *d += *s;
+                            }
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// Whether to run one image per rayon task (each with a single-threaded GEMM) rather than the images in
+/// turn with a parallel GEMM: when there are at least as many images as threads. Both give bitwise the same
+/// result (the GEMM's reduction order does not depend on its threading; the weight gradient is summed over
+/// images in the same order either way).
+fn per_image(g: &ConvGeom) -> bool {
+    let t = crate::ops::threads();
+    t > 1 && g.n >= t
+}
+
+/// Runs `f(image, a_image, out_image, parallel_gemm)` for every image, in parallel over images or in turn.
+fn each_image<T: Real>(
+    g: &ConvGeom,
+    a: &[T],
+    a_len: usize,
+    out: &mut [T],
+    out_len: usize,
+    f: impl Fn(&[T], &mut [T], bool) + Sync,
+) {
+    if per_image(g) {
+        out.par_chunks_mut(out_len)
+            .zip(a.par_chunks(a_len))
+            .for_each(|(o, a)| f(a, o, false));
+    } else {
+        for (o, a) in out.chunks_mut(out_len).zip(a.chunks(a_len)) {
+            f(a, o, true);
+        }
+    }
+}
+
+/// `y = conv(x, w)` (no bias): x n×cin×h×w, w cout×cin×k×k, y n×cout×ho×wo (overwritten).
+pub(crate) fn conv_forward<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T]) {
+    let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
+    each_image(g, x, g.cin * pi, y, g.cout * po, |xi, yi, par| {
+        if g.pointwise() {
+            matmul(
+                g.cout,
+                po,
+                g.cin,
+                yi,
+                po,
+                false,
+                Mat::rows(w, g.cin),
+                Mat::rows(xi, pi),
+                par,
+            );
+            return;
+        }
+        let r = g.rows_per_chunk();
+        let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+        for oy0 in (0..g.ho).step_by(r) {
+            let oy1 = (oy0 + r).min(g.ho);
+            let t = (oy1 - oy0) * g.wo;
+            let col = &mut scratch.as_mut_slice()[..kdim * t];
+            im2col(g, xi, oy0, oy1, col);
+            matmul(
+                g.cout,
+                t,
+                kdim,
+                &mut yi[oy0 * g.wo..],
+                po,
+                false,
+                Mat::rows(w, kdim),
+                Mat::rows(col, t),
+                par,
+            );
+        }
+    });
+}
+
+/// `dx = ∂⟨dy, conv(x, w)⟩/∂x`: dy n×cout×ho×wo, w cout×cin×k×k, dx n×cin×h×w (overwritten).
+pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: &mut [T]) {
+    let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
+    each_image(g, dy, g.cout * po, dx, g.cin * pi, |dyi, dxi, par| {
+        if g.pointwise() {
+            matmul(
+                g.cin,
+                pi,
+                g.cout,
+                dxi,
+                pi,
+                false,
+                Mat::t(w, g.cin),
+                Mat::rows(dyi, po),
+                par,
+            );
+            return;
+        }
+        dxi.fill(T::zero());
+        let r = g.rows_per_chunk();
+        let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+        for oy0 in (0..g.ho).step_by(r) {
+            let oy1 = (oy0 + r).min(g.ho);
+            let t = (oy1 - oy0) * g.wo;
+            let col = &mut scratch.as_mut_slice()[..kdim * t];
+            matmul(
+                kdim,
+                t,
+                g.cout,
+                col,
+                t,
+                false,
+                Mat::t(w, kdim),
+                Mat::rows(&dyi[oy0 * g.wo..], po),
+                par,
+            );
+            col2im(g, col, oy0, oy1, dxi);
+        }
+    });
+}
+
+/// One image's weight gradient `dy[n] · im2col(x[n])ᵀ` into `dw` (overwritten).
+fn weight_grad_image<T: Real>(g: &ConvGeom, xi: &[T], dyi: &[T], dw: &mut [T], par: bool) {
+    let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
+    if g.pointwise() {
+        matmul(
+            g.cout,
+            g.cin,
+            po,
+            dw,
+            g.cin,
+            false,
+            Mat::rows(dyi, po),
+            Mat::t(xi, pi),
+            par,
+        );
+        return;
+    }
+    let r = g.rows_per_chunk();
+    let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+    for (c, oy0) in (0..g.ho).step_by(r).enumerate() {
+        let oy1 = (oy0 + r).min(g.ho);
+        let t = (oy1 - oy0) * g.wo;
+        let col = &mut scratch.as_mut_slice()[..kdim * t];
+        im2col(g, xi, oy0, oy1, col);
+        matmul(
+            g.cout,
+            kdim,
+            t,
+            dw,
+            kdim,
+            c > 0,
+            Mat::rows(&dyi[oy0 * g.wo..], po),
+            Mat::t(col, t),
+            par,
+        );
+    }
+}
+
+/// `dw = ∂⟨dy, conv(x, w)⟩/∂w = Σₙ dy[n] · im2col(x[n])ᵀ`: dw cout×cin×k×k (overwritten). Each image's
+/// term is computed on its own and the terms are added in image order (the same with any thread count).
+pub(crate) fn conv_backward_weight<T: Real>(g: &ConvGeom, x: &[T], dy: &[T], dw: &mut [T]) {
+    let (pi, po) = (g.h * g.w, g.ho * g.wo);
+    let nw = dw.len();
+    if g.n == 0 {
+        dw.fill(T::zero());
+        return;
+    }
+    if g.n == 1 {
+        weight_grad_image(g, x, dy, dw, true);
+        return;
+    }
+    let mut parts = vec![T::zero(); g.n * nw];
+    if per_image(g) {
+        parts
+            .par_chunks_mut(nw)
+            .zip(x.par_chunks(g.cin * pi).zip(dy.par_chunks(g.cout * po)))
+            .for_each(|(p, (xi, dyi))| weight_grad_image(g, xi, dyi, p, false));
+    } else {
+        for (p, (xi, dyi)) in parts
+            .chunks_mut(nw)
+            .zip(x.chunks(g.cin * pi).zip(dy.chunks(g.cout * po)))
+        {
+            weight_grad_image(g, xi, dyi, p, true);
+        }
+    }
+    dw.par_chunks_mut(PAR_MIN).enumerate().for_each(|(b, d)| {
+        let off = b * PAR_MIN;
+        for (j, v) in d.iter_mut().enumerate() {
+            let mut s = parts[off + j];
+            for i in 1..g.n {
+                s += parts[i * nw + off + j];
+            }
+            *v = s;
+        }
+    });
+}
+
+/// Adds the per-channel `bias` and applies ReLU (if `relu`) in place, y n×c×plane.
+pub(crate) fn bias_relu<T: Real>(
+    y: &mut [T],
+    c: usize,
+    plane: usize,
+    bias: Option<&[T]>,
+    relu: bool,
+) {
+    if bias.is_none() && !relu {
+        return;
+    }
+    if plane == 0 || c == 0 {
+        return;
+    }
+    y.par_chunks_mut(plane).enumerate().for_each(|(i, p)| {
+        let b = bias.map_or(T::zero(), |b| b[i % c]);
+        if relu {
+            for v in p.iter_mut() {
+                let t = *v + b;
+                *v = if t > T::zero() { t } else { T::zero() };
+            }
+        } else {
+            for v in p.iter_mut() {
+                *v += b;
+            }
+        }
+    });
+}
+
+/// Per-channel sums of an n×c×plane tensor (the bias gradient), f64 accumulation in a fixed order.
+pub(crate) fn channel_sums<T: Real>(dy: &[T], n: usize, c: usize, plane: usize) -> Vec<T> {
+    (0..c)
+        .into_par_iter()
+        .map(|ch| {
+            let s: f64 = (0..n)
+                .map(|i| crate::ops::sum(&dy[(i * c + ch) * plane..][..plane]))
+                .sum();
+            T::from_f64(s)
+        })
+        .collect()
+}

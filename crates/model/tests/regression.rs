@@ -1,0 +1,172 @@
+#![allow(clippy::unwrap_used)]
+//! Bit-identity of the networks across refactors: the FNV-1a hashes of every parameter after seeded
+//! initialisation, of a forward pass (eval and train mode) on a fixed input, of every variable after one
+//! Adam step and of that state saved as a checkpoint and loaded back, for all three networks at width 0.125 on 64×64 inputs.
+//!
+//! The expected values are the independent source: they were recorded with the code as it was before the
+//! networks moved behind the `Architecture` trait and checkpoints into one file (the `enum Net` version of
+//! `Network`), and must not change unless the arithmetic is meant to change.
+
+use candle_core::{Device, Tensor};
+use kinseg_model::layers::Width;
+use kinseg_model::loss::{loss, LossKind};
+use kinseg_model::optim::{Adam, AdamParams};
+use kinseg_model::{ModelKind, Network};
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0100_0000_01b3;
+
+fn fnv(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(FNV_PRIME);
+    }
+    h
+}
+
+fn hash_tensor(h: u64, t: &Tensor) -> u64 {
+    let v: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+    let mut h = fnv(h, format!("{:?}", t.dims()).as_bytes());
+    for x in v {
+        h = fnv(h, &x.to_le_bytes());
+    }
+    h
+}
+
+fn hash_vars(net: &Network) -> u64 {
+    let mut h = FNV_OFFSET;
+    for (k, v) in net.sorted_vars().unwrap() {
+        h = fnv(h, k.as_bytes());
+        h = hash_tensor(h, v.as_tensor());
+    }
+    h
+}
+
+/// Deterministic inputs: frames N×3×64×64 in about [−2, 2], masks and targets in {0, 1}.
+fn inputs() -> (Tensor, Tensor, Tensor) {
+    let (n, s) = (2usize, 64usize);
+    let x: Vec<f32> = (0..n * 3 * s * s)
+        .map(|i| ((i * 37 % 101) as f32 / 25.0) - 2.0)
+        .collect();
+    let sim: Vec<f32> = (0..n * s * s)
+        .map(|i| {
+            let (r, c) = ((i / s) % s, i % s);
+            if r > 16 && r < 48 && c > 8 + i / (s * s) * 4 && c < 40 {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let g: Vec<f32> = (0..n * s * s)
+        .map(|i| {
+            let (r, c) = ((i / s) % s, i % s);
+            if r > 20 && r < 52 && c > 12 && c < 44 {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    (
+        Tensor::from_vec(x, (n, 3, s, s), &Device::Cpu).unwrap(),
+        Tensor::from_vec(sim, (n, 1, s, s), &Device::Cpu).unwrap(),
+        Tensor::from_vec(g, (n, 1, s, s), &Device::Cpu).unwrap(),
+    )
+}
+
+/// (init, eval forward, train forward, after one Adam step, that state saved and loaded back) hashes.
+fn hashes(kind: ModelKind) -> [u64; 5] {
+    let net = Network::new_on(kind, Width::new(0.125).unwrap(), 0, Device::Cpu).unwrap();
+    let init = hash_vars(&net);
+    let (x, sim, g) = inputs();
+    let sim = kind.needs_sim_mask().then_some(&sim);
+    let eval = hash_tensor(FNV_OFFSET, &net.forward_t(&x, sim, false).unwrap());
+    let logits = net.forward_t(&x, sim, true).unwrap();
+    let fwd = hash_tensor(FNV_OFFSET, &logits);
+    let trainable: Vec<_> = net
+        .sorted_vars()
+        .unwrap()
+        .into_iter()
+        .filter(|(k, _)| !k.ends_with(".running_mean") && !k.ends_with(".running_var"))
+        .collect();
+    let mut opt = Adam::new(
+        trainable,
+        AdamParams {
+            lr: 1e-3,
+            ..AdamParams::default()
+        },
+    )
+    .unwrap();
+    let l = loss(LossKind::BceSoftIou, &logits, &g).unwrap();
+    opt.backward_step(&l).unwrap();
+    let stepped = hash_vars(&net);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("best.safetensors");
+    let meta = kinseg_model::CheckpointMeta {
+        format: kinseg_model::checkpoint::CHECKPOINT_FORMAT,
+        model: kind,
+        width: 0.125,
+        input_height: 64,
+        input_width: 64,
+        epoch: 0,
+        val_iou: 0.5,
+        best_val_iou: 0.5,
+        seed: 0,
+        loss: LossKind::BceSoftIou,
+    };
+    kinseg_model::save_checkpoint(&net, &meta, &path).unwrap();
+    let (back, _) = kinseg_model::load_checkpoint(&path, Some(kind)).unwrap();
+    [init, eval, fwd, stepped, hash_vars(&back)]
+}
+
+fn check(kind: ModelKind, expected: [u64; 5]) {
+    let got = hashes(kind);
+    assert_eq!(
+        got.map(|h| format!("{h:#018x}")),
+        expected.map(|h| format!("{h:#018x}")),
+        "{kind}: [init, eval forward, train forward, after one step, reloaded]"
+    );
+}
+
+#[test]
+fn ternausnet11_is_bit_identical() {
+    check(
+        ModelKind::TERNAUSNET11,
+        [
+            0x122762cf554fadfd,
+            0x98217710d82dc3b0,
+            0x98217710d82dc3b0,
+            0xe09e833effa68742,
+            0xe09e833effa68742,
+        ],
+    );
+}
+
+#[test]
+fn rasnet_is_bit_identical() {
+    check(
+        ModelKind::RASNET,
+        [
+            0xde170c8bd3d6f6d7,
+            0x7e9e693b9dc74920,
+            0x1034733bfe7cea18,
+            0x3229caa12f64e9a3,
+            0x3229caa12f64e9a3,
+        ],
+    );
+}
+
+#[test]
+fn dual_is_bit_identical() {
+    check(
+        ModelKind::DUAL,
+        [
+            0xf7c865f110423e87,
+            0xfef92deeeab96e56,
+            0xdef89cd3658e8f51,
+            0xe09d69e5557dcce7,
+            0xe09d69e5557dcce7,
+        ],
+    );
+}

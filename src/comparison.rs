@@ -1,0 +1,733 @@
+//! The paper's experiment end to end, as `kinseg compare` runs it: optionally synthesise a dataset, train each
+//! network on the training split (keeping the weights best on validation), predict the test videos clean and
+//! with fBm smoke, evaluate every frame against the ground truth, optionally run the kinematic-noise study,
+//! and write the report (`report.md` in Table 1's layout, `report.json`, `report.csv`, box plots, one overlay
+//! figure per test video and condition, the noise study's table and plot).
+//!
+//! A run is a [`Comparison`] (the resolved [`CompareSettings`], the methods, the noise levels, the output
+//! folder): [`Comparison::synthesise`] makes the synthetic dataset, [`Comparison::run`] trains and tests on
+//! an opened dataset, [`crate::report::write_report`] writes every report file, each atomically. The dataset goes under
+//! `out_dir/data`, the checkpoints under `out_dir/models/<model>/`, so a resumed run continues where an
+//! interrupted one stopped. Progress is reported through [`ComparisonProgress`] (the CLI draws bars).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use kinseg_data::{generate, DataError, Dataset, Split, SynthConfig, SynthJob, DEFAULT_ALPHA};
+use kinseg_metrics::{
+    write_box_plot, write_png, BoxPlotOptions, Dice, Iou, MetricsError, Report, Subset, Table,
+    Threshold,
+};
+use kinseg_model::{
+    load_checkpoint, load_split, LossKind, ModelError, ModelKind, Segmenter, SimOnly, TrainConfig,
+    TrainEvent,
+};
+use serde_json::json;
+
+use crate::experiment::{Experiment, ExperimentError, Outcome, SmokeSpec, StageProgress};
+use crate::noise::{noise_simulation, NoiseStudy};
+use crate::verdict::VerdictSpec;
+
+/// What can go wrong in a comparison.
+#[derive(Debug, thiserror::Error)]
+pub enum ComparisonError {
+    /// Testing the methods failed, or what they are made of: a network, a dataset file, tables, plots or report
+    /// files (the errors of the model, data and metrics crates arrive through [`ExperimentError`]).
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    /// The synthetic dataset of an earlier run could not be opened again.
+    #[error("{}: cannot reopen the synthetic dataset", dir.display())]
+    ReopenSynthetic {
+        /// Its folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<DataError>,
+    },
+    /// Synthesising the dataset failed.
+    #[error("synth into {}", dir.display())]
+    Synthesis {
+        /// The dataset folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<DataError>,
+    },
+    /// Training a network failed.
+    #[error("training {network} into {}", dir.display())]
+    Training {
+        /// The network.
+        network: String,
+        /// Its checkpoint folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<ModelError>,
+    },
+    /// A trained network's checkpoint could not be loaded.
+    #[error("{}: cannot load the checkpoint", path.display())]
+    Checkpoint {
+        /// The checkpoint.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<ModelError>,
+    },
+    /// A report folder could not be created.
+    #[error("{}: cannot create", path.display())]
+    CreateDir {
+        /// The folder.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// `report.json` could not be assembled.
+    #[error("report.json: {0}")]
+    Json(#[from] serde_json::Error),
+    /// Inconsistent inputs (a dataset without test videos, …) or a broken internal invariant.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// The crates' errors become [`ComparisonError::Experiment`], as in the experiment itself.
+macro_rules! through_experiment {
+    ($($error:ty),+) => {$(
+        impl From<$error> for ComparisonError {
+            fn from(e: $error) -> Self {
+                Self::Experiment(e.into())
+            }
+        }
+    )+};
+}
+
+through_experiment!(ModelError, DataError, MetricsError);
+
+/// Result of this module.
+pub type Result<T> = std::result::Result<T, ComparisonError>;
+
+/// A preset: dataset size, network width and input size, training length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Preset {
+    /// Its name in the report ("quick", "cpu", "paper").
+    pub name: &'static str,
+    /// Synthetic videos.
+    pub videos: usize,
+    /// Frames per synthetic video.
+    pub frames: usize,
+    /// Channel-width multiplier of every network.
+    pub width: f64,
+    /// Network input rows.
+    pub height_px: usize,
+    /// Network input columns.
+    pub width_px: usize,
+    /// Training epochs per network.
+    pub epochs: usize,
+    /// Batch size.
+    pub batch: usize,
+    /// Training time limit per network, minutes.
+    pub max_minutes: Option<f64>,
+}
+
+/// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
+pub const QUICK: Preset = Preset {
+    name: "quick",
+    videos: 4,
+    frames: 6,
+    width: 0.125,
+    height_px: 128,
+    width_px: 160,
+    epochs: 2,
+    batch: 2,
+    max_minutes: None,
+};
+
+/// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
+/// videos (8/2/4) at 40 frames each (enough motion for overlapping and border-cut tools in the test videos),
+/// networks at 1/8 width on 128×160 input, 12 epochs, with a 5-minute limit per network as a guard on slower
+/// machines (the epochs done are reported).
+pub const CPU: Preset = Preset {
+    name: "cpu",
+    videos: 14,
+    frames: 40,
+    width: 0.125,
+    height_px: 128,
+    width_px: 160,
+    epochs: 12,
+    batch: 4,
+    max_minutes: Some(5.0),
+};
+
+/// The paper's scale (for GPU users): 14 videos × 300 frames, width 1.0, 256×320, 50 epochs.
+pub const PAPER: Preset = Preset {
+    name: "paper",
+    videos: 14,
+    frames: 300,
+    width: 1.0,
+    height_px: 256,
+    width_px: 320,
+    epochs: 50,
+    batch: 4,
+    max_minutes: None,
+};
+
+/// The resolved settings of a run, as written in `report.json` (`settings`) and `report.md`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CompareSettings {
+    /// The preset the settings started from.
+    pub preset: String,
+    /// Synthetic videos (with a synthesised dataset).
+    pub videos: usize,
+    /// Frames per synthetic video.
+    pub frames: usize,
+    /// Channel-width multiplier of every network (1.0: the published networks).
+    pub width: f64,
+    /// Network input rows, a multiple of 32.
+    pub height_px: usize,
+    /// Network input columns, a multiple of 32.
+    pub width_px: usize,
+    /// Training epochs per network.
+    pub epochs: usize,
+    /// Training batch size (at least 2: RASNet and the dual network have batch norm on pooled features).
+    pub batch: usize,
+    /// Training time limit per network, minutes.
+    pub max_minutes: Option<f64>,
+    /// Seed of the synthetic data, the initial weights, the data order, the smoke and the noise study.
+    pub seed: u64,
+    /// Smoke intensity in [0, 1].
+    pub smoke_alpha: f64,
+    /// Probability threshold of the masks (SPEC §5: 0.3).
+    pub threshold: f64,
+}
+
+impl CompareSettings {
+    /// The settings of `preset`, seed 0, the default smoke intensity, threshold 0.3.
+    pub fn from_preset(preset: &Preset) -> Self {
+        Self {
+            preset: preset.name.to_string(),
+            videos: preset.videos,
+            frames: preset.frames,
+            width: preset.width,
+            height_px: preset.height_px,
+            width_px: preset.width_px,
+            epochs: preset.epochs,
+            batch: preset.batch,
+            max_minutes: preset.max_minutes,
+            seed: 0,
+            smoke_alpha: DEFAULT_ALPHA,
+            threshold: 0.3,
+        }
+    }
+}
+
+impl Default for CompareSettings {
+    /// The [`CPU`] preset.
+    fn default() -> Self {
+        Self::from_preset(&CPU)
+    }
+}
+
+/// A method to compare.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MethodChoice {
+    /// A network, trained by the run.
+    Net(ModelKind),
+    /// The simulated mask itself ([`SimOnly`]).
+    SimOnly,
+}
+
+impl MethodChoice {
+    /// The method's name in the report.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Net(kind) => kind.as_str(),
+            Self::SimOnly => "sim-only",
+        }
+    }
+
+    /// Whether it reads the simulated masks.
+    pub fn needs_sim_mask(&self) -> bool {
+        match self {
+            Self::Net(kind) => kind.needs_sim_mask(),
+            Self::SimOnly => true,
+        }
+    }
+}
+
+/// Progress of a comparison, for a user interface; every method does nothing by default.
+pub trait ComparisonProgress: StageProgress + Sync {
+    /// Training of `network` begins, for `epochs` epochs.
+    fn training_start(&mut self, _network: &str, _epochs: usize) {}
+    /// An event of the current training.
+    fn training_event(&mut self, _event: TrainEvent) {}
+    /// The current training ends.
+    fn training_end(&mut self) {}
+    /// A line for the user (what was reused, how training ended).
+    fn message(&mut self, _text: &str) {}
+}
+
+/// Progress that shows nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Silent;
+
+impl StageProgress for Silent {}
+impl ComparisonProgress for Silent {}
+
+/// Wall-clock seconds of a run's stages, in order, and its start.
+#[derive(Debug, Clone)]
+pub struct Timings {
+    started: Instant,
+    stages: Vec<(String, f64)>,
+}
+
+impl Timings {
+    /// Timings of a run starting now.
+    pub fn start() -> Self {
+        Self::since(Instant::now())
+    }
+
+    /// Timings of a run that started at `started`.
+    pub fn since(started: Instant) -> Self {
+        Self {
+            started,
+            stages: Vec::new(),
+        }
+    }
+
+    /// Records `stage` as having taken from `since` until now.
+    pub fn record(&mut self, stage: impl Into<String>, since: Instant) {
+        self.stages
+            .push((stage.into(), since.elapsed().as_secs_f64()));
+    }
+
+    /// Records `stage` as having taken `seconds`.
+    pub fn record_s(&mut self, stage: impl Into<String>, seconds: f64) {
+        self.stages.push((stage.into(), seconds));
+    }
+
+    /// Seconds since the run started.
+    pub fn elapsed_s(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// The stages and their seconds, in order.
+    pub fn stages(&self) -> &[(String, f64)] {
+        &self.stages
+    }
+}
+
+/// How the training of one network went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingRecord {
+    /// Epochs completed (including resumed ones).
+    pub epochs_done: usize,
+    /// Best validation IoU.
+    pub best_val_iou: f64,
+    /// Whether the time limit stopped it.
+    pub stopped_by_time: bool,
+    /// Wall-clock seconds of this run's training.
+    pub seconds: f64,
+    /// Training frames.
+    pub train_frames: usize,
+    /// Validation frames.
+    pub val_frames: usize,
+}
+
+/// The results of [`Comparison::run`], ready for [`crate::report::write_report`].
+#[derive(Debug)]
+pub struct ComparisonOutcome {
+    /// The settings of the run.
+    pub settings: CompareSettings,
+    /// The dataset's folder.
+    pub data_dir: PathBuf,
+    /// Each trained network's training, in the order trained.
+    pub training: Vec<(String, TrainingRecord)>,
+    /// Per-frame scores (IoU, Dice) and the overlay figures.
+    pub outcome: Outcome,
+    /// The tables of the reports over [`report_subsets`], one per metric (IoU first).
+    pub tables: Vec<Table>,
+    /// The kinematic-noise study, when asked for.
+    pub noise: Option<NoiseStudy>,
+    /// The stages' wall-clock seconds.
+    pub timings: Timings,
+}
+
+impl ComparisonOutcome {
+    /// The training records as `report.json` has them: by network name, each an object.
+    pub fn training_json(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut training = serde_json::Map::new();
+        for (name, t) in &self.training {
+            training.insert(
+                name.clone(),
+                json!({
+                    "epochs_done": t.epochs_done,
+                    "best_val_iou": t.best_val_iou,
+                    "stopped_by_time": t.stopped_by_time,
+                    "seconds": t.seconds,
+                    "train_frames": t.train_frames,
+                    "val_frames": t.val_frames,
+                }),
+            );
+        }
+        training
+    }
+}
+
+/// The report's sections: no smoke, smoke, and the occluded frames (tools overlapping or cut by the border)
+/// without smoke, as the paper's "occluded frames" row.
+pub fn report_subsets() -> Vec<Subset> {
+    vec![
+        Subset::clean(),
+        Subset::smoke(),
+        Subset::new("occluded frames, no smoke", Some(false), Some(true)),
+    ]
+}
+
+/// Box-plot file stems of [`report_subsets`], in order.
+pub const PLOT_STEMS: [&str; 3] = ["iou_no_smoke", "iou_smoke", "iou_occluded"];
+
+/// The checkpoint folder of `kind` in the report folder `out_dir`.
+pub fn model_dir(out_dir: &Path, kind: ModelKind) -> PathBuf {
+    out_dir.join("models").join(kind.as_str())
+}
+
+/// One comparison: what to run and where.
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// The resolved settings.
+    pub settings: CompareSettings,
+    /// The methods, in report column order.
+    pub methods: Vec<MethodChoice>,
+    /// The kinematic-noise study's added base errors, mm (`None`: no study).
+    pub noise_levels_mm: Option<Vec<f64>>,
+    /// The report folder (checkpoints under `models/`).
+    pub out_dir: PathBuf,
+    /// Continue each network's training from its last checkpoint in `out_dir`.
+    pub resume: bool,
+    /// The ordering the verdict checks; its reference is every method's partner in the paired tests.
+    pub verdict: VerdictSpec,
+}
+
+impl Comparison {
+    /// The requested methods that read the simulated masks, by name.
+    pub fn sim_mask_methods(&self) -> Vec<&'static str> {
+        self.methods
+            .iter()
+            .filter(|m| m.needs_sim_mask())
+            .map(MethodChoice::name)
+            .collect()
+    }
+
+    /// Synthesises the dataset of the settings into `dir` (frames already there are kept), or checks that the
+    /// one there from an earlier run has the settings' size; the time is recorded as "synthesise".
+    pub fn synthesise(
+        &self,
+        dir: &Path,
+        timings: &mut Timings,
+        progress: &mut dyn ComparisonProgress,
+    ) -> Result<()> {
+        let t = Instant::now();
+        let s = &self.settings;
+        let cfg = SynthConfig {
+            videos: s.videos,
+            frames: s.frames,
+            seed: s.seed,
+            ..SynthConfig::default()
+        };
+        if dir.join("manifest.toml").is_file() {
+            let ds = Dataset::open(dir).map_err(|source| ComparisonError::ReopenSynthetic {
+                dir: dir.to_path_buf(),
+                source: Box::new(source),
+            })?;
+            let frames: Vec<usize> = ds.videos.iter().map(|v| v.frames.len()).collect();
+            if ds.videos.len() != s.videos || frames.iter().any(|&f| f != s.frames) {
+                return Err(ComparisonError::Invalid(format!(
+                    "{}: holds {} synthetic videos of {:?} frames, this run asks for {} × {}; choose another --out",
+                    dir.display(),
+                    ds.videos.len(),
+                    frames,
+                    s.videos,
+                    s.frames
+                )));
+            }
+            progress.message(&format!(
+                "reusing the synthetic dataset in {}",
+                dir.display()
+            ));
+            timings.record("synthesise", t);
+            return Ok(());
+        }
+        progress.stage_start("synth", (s.videos * s.frames) as u64);
+        let job = SynthJob {
+            skip_existing: true,
+            ..SynthJob::default()
+        };
+        let summaries = {
+            let p: &dyn ComparisonProgress = &*progress;
+            generate(dir, &cfg, job, &|| p.stage_advance(1)).map_err(|source| {
+                ComparisonError::Synthesis {
+                    dir: dir.to_path_buf(),
+                    source: Box::new(source),
+                }
+            })?
+        };
+        progress.stage_end();
+        progress.message(&format!(
+            "synthesised {} videos × {} frames into {}",
+            summaries.len(),
+            s.frames,
+            dir.display()
+        ));
+        timings.record("synthesise", t);
+        Ok(())
+    }
+
+    /// Trains the networks on `dataset` (read from `data_dir`), tests every method on its test videos clean
+    /// and with smoke, runs the noise study when asked, and tabulates the scores. The dataset has been
+    /// checked for ground truth and, where [`Self::sim_mask_methods`] is not empty, simulated masks.
+    pub fn run(
+        &self,
+        data_dir: &Path,
+        dataset: &Dataset,
+        mut timings: Timings,
+        progress: &mut dyn ComparisonProgress,
+    ) -> Result<ComparisonOutcome> {
+        let s = &self.settings;
+        let ds = dataset;
+        let test: Vec<_> = ds.split(Split::Test).collect();
+        if test.is_empty() {
+            return Err(ComparisonError::Invalid(format!(
+                "{}: the dataset has no test video",
+                data_dir.display()
+            )));
+        }
+
+        // Training.
+        let nets: Vec<ModelKind> = self
+            .methods
+            .iter()
+            .filter_map(|m| match m {
+                MethodChoice::Net(k) => Some(*k),
+                MethodChoice::SimOnly => None,
+            })
+            .collect();
+        let mut training = Vec::new();
+        if !nets.is_empty() {
+            let t = Instant::now();
+            let (h, w) = (s.height_px as u32, s.width_px as u32);
+            let train = load_split(
+                ds,
+                Split::Train,
+                h,
+                w,
+                nets.iter().any(|k| k.needs_sim_mask()),
+            )?;
+            let val = load_split(
+                ds,
+                Split::Val,
+                h,
+                w,
+                nets.iter().any(|k| k.needs_sim_mask()),
+            )?;
+            if train.is_empty() || val.is_empty() {
+                return Err(ComparisonError::Invalid(format!(
+                    "{}: need training and validation frames ({} and {})",
+                    data_dir.display(),
+                    train.len(),
+                    val.len()
+                )));
+            }
+            timings.record("load training data", t);
+            for &kind in &nets {
+                let t = Instant::now();
+                let summary = self.train_one(kind, &train, &val, progress)?;
+                let secs = t.elapsed().as_secs_f64();
+                progress.message(&format!(
+                    "{kind}: {} epochs, best validation IoU {:.4} ({secs:.0} s)",
+                    summary.epochs_done, summary.best_val_iou
+                ));
+                timings.record_s(format!("train {kind}"), secs);
+                training.push((
+                    kind.as_str().to_string(),
+                    TrainingRecord {
+                        epochs_done: summary.epochs_done,
+                        best_val_iou: summary.best_val_iou,
+                        stopped_by_time: summary.stopped_by_time,
+                        seconds: secs,
+                        train_frames: train.len(),
+                        val_frames: val.len(),
+                    },
+                ));
+            }
+        }
+
+        // Test: every method, clean and smoke.
+        let mut exp = Experiment {
+            methods: Vec::new(),
+            metrics: vec![Box::new(Iou), Box::new(Dice)],
+            smoke: Some(SmokeSpec {
+                seed: s.seed,
+                alpha: s.smoke_alpha,
+            }),
+            threshold: Threshold::new(s.threshold)?,
+            batch: 4,
+            reference: Some(self.verdict.reference.clone()),
+            overlays: true,
+        };
+        for m in &self.methods {
+            exp.methods.push(match m {
+                MethodChoice::Net(kind) => {
+                    let path = model_dir(&self.out_dir, *kind).join("best.safetensors");
+                    let (net, meta) = load_checkpoint(&path, Some(*kind)).map_err(|source| {
+                        ComparisonError::Checkpoint {
+                            path,
+                            source: Box::new(source),
+                        }
+                    })?;
+                    Box::new(
+                        net.with_input_size(meta.input_height as u32, meta.input_width as u32)?,
+                    ) as Box<dyn Segmenter>
+                }
+                MethodChoice::SimOnly => Box::new(SimOnly),
+            });
+        }
+        let t = Instant::now();
+        let n_test: usize = test.iter().map(|v| v.frames.len()).sum();
+        progress.stage_start("test", n_test as u64);
+        let outcome = {
+            let p: &dyn ComparisonProgress = &*progress;
+            exp.run(data_dir, &test, &kinseg_data::SimulationFiles, &|n| {
+                p.stage_advance(n)
+            })?
+        };
+        progress.stage_end();
+        timings.record("test (clean + smoke)", t);
+
+        // The kinematic-noise study.
+        let noise = match &self.noise_levels_mm {
+            Some(levels) => {
+                let t = Instant::now();
+                let seed = s.seed;
+                let study = NoiseStudy::run(
+                    &mut exp,
+                    "iou",
+                    &outcome.reports,
+                    data_dir,
+                    &test,
+                    levels,
+                    &|level| Ok(Box::new(noise_simulation(level, seed)?)),
+                    progress,
+                )?;
+                timings.record("kinematic-noise study", t);
+                Some(study)
+            }
+            None => None,
+        };
+
+        let subsets = report_subsets();
+        let tables: Vec<Table> = outcome
+            .reports
+            .iter()
+            .map(|r| r.table(&subsets))
+            .collect::<std::result::Result<_, _>>()?;
+        Ok(ComparisonOutcome {
+            settings: s.clone(),
+            data_dir: data_dir.to_path_buf(),
+            training,
+            outcome,
+            tables,
+            noise,
+            timings,
+        })
+    }
+
+    fn train_one(
+        &self,
+        kind: ModelKind,
+        train: &[kinseg_model::Sample],
+        val: &[kinseg_model::Sample],
+        progress: &mut dyn ComparisonProgress,
+    ) -> Result<kinseg_model::TrainSummary> {
+        let s = &self.settings;
+        let cfg = TrainConfig {
+            model: kind,
+            width: s.width,
+            input_height: s.height_px,
+            input_width: s.width_px,
+            epochs: s.epochs,
+            batch: s.batch,
+            lr: 1e-3,
+            loss: LossKind::BceSoftIou,
+            flips: true,
+            max_minutes: s.max_minutes,
+            threshold: s.threshold,
+            seed: s.seed,
+        };
+        let dir = model_dir(&self.out_dir, kind);
+        let resume = self.resume && kinseg_model::train::last_path(&dir).is_file();
+        progress.training_start(kind.as_str(), s.epochs);
+        let summary = kinseg_model::train_with(&cfg, train, val, &dir, resume, None, &mut |e| {
+            progress.training_event(e)
+        })
+        .map_err(|source| ComparisonError::Training {
+            network: kind.as_str().to_string(),
+            dir: dir.clone(),
+            source: Box::new(source),
+        })?;
+        progress.training_end();
+        Ok(summary)
+    }
+}
+
+/// Runs the sim-mask methods again with re-rendered masks at each level > 0 (level 0 is the main run) and
+/// assembles one report per level, the image-only methods' scores copied from the main run.
+fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| ComparisonError::CreateDir {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// The box plots (SVG and PNG) of `iou` per non-empty subset into `out_dir/plots`, the overlay figures into
+/// `out_dir/overlays`.
+pub fn write_figures(out_dir: &Path, outcome: &Outcome, iou: &Report) -> Result<()> {
+    let plots = out_dir.join("plots");
+    let overlays = out_dir.join("overlays");
+    for dir in [&plots, &overlays] {
+        create_dir(dir)?;
+    }
+    for (subset, stem) in report_subsets().into_iter().zip(PLOT_STEMS) {
+        if iou.groups(&subset).is_empty() {
+            continue;
+        }
+        for ext in ["svg", "png"] {
+            write_box_plot(
+                iou,
+                &subset,
+                &plots.join(format!("{stem}.{ext}")),
+                &BoxPlotOptions::default(),
+            )?;
+        }
+    }
+    for ((video, cond), img) in &outcome.overlays {
+        write_png(
+            &overlays.join(format!("{video}_{}.png", cond.as_str())),
+            img,
+        )?;
+    }
+    Ok(())
+}
+
+/// `report.csv`: the tables' CSV, one header.
+pub fn report_csv(tables: &[Table]) -> String {
+    let mut csv = String::new();
+    for (i, t) in tables.iter().enumerate() {
+        let body = t.to_csv();
+        csv.push_str(if i == 0 {
+            &body
+        } else {
+            body.split_once('\n').map_or("", |x| x.1)
+        });
+    }
+    csv
+}
