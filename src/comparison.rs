@@ -106,76 +106,12 @@ through_experiment!(ModelError, DataError, MetricsError);
 /// Result of this module.
 pub type Result<T> = std::result::Result<T, ComparisonError>;
 
-/// A preset: dataset size, network width and input size, training length.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Preset {
-    /// Its name in the report ("quick", "cpu", "paper").
-    pub name: &'static str,
-    /// Synthetic videos.
-    pub videos: usize,
-    /// Frames per synthetic video.
-    pub frames: usize,
-    /// Channel-width multiplier of every network.
-    pub width: f64,
-    /// Network input rows.
-    pub height_px: usize,
-    /// Network input columns.
-    pub width_px: usize,
-    /// Training epochs per network.
-    pub epochs: usize,
-    /// Batch size.
-    pub batch: usize,
-    /// Training time limit per network, minutes.
-    pub max_minutes: Option<f64>,
-}
-
-/// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
-pub const QUICK: Preset = Preset {
-    name: "quick",
-    videos: 4,
-    frames: 6,
-    width: 0.125,
-    height_px: 128,
-    width_px: 160,
-    epochs: 2,
-    batch: 2,
-    max_minutes: None,
-};
-
-/// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
-/// videos (8/2/4) at 40 frames each (enough motion for overlapping and border-cut tools in the test videos),
-/// networks at 1/8 width on 128×160 input, 12 epochs, with a 5-minute limit per network as a guard on slower
-/// machines (the epochs done are reported).
-pub const CPU: Preset = Preset {
-    name: "cpu",
-    videos: 14,
-    frames: 40,
-    width: 0.125,
-    height_px: 128,
-    width_px: 160,
-    epochs: 12,
-    batch: 4,
-    max_minutes: Some(5.0),
-};
-
-/// The paper's scale (for GPU users): 14 videos × 300 frames, width 1.0, 256×320, 50 epochs.
-pub const PAPER: Preset = Preset {
-    name: "paper",
-    videos: 14,
-    frames: 300,
-    width: 1.0,
-    height_px: 256,
-    width_px: 320,
-    epochs: 50,
-    batch: 4,
-    max_minutes: None,
-};
-
-/// The resolved settings of a run, as written in `report.json` (`settings`) and `report.md`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// The resolved settings of a run, as written in `report.json` (`settings`) and `report.md`; the presets
+/// ([`QUICK`], [`CPU`], [`PAPER`]) are values of it that the command line then changes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct CompareSettings {
-    /// The preset the settings started from.
-    pub preset: String,
+    /// The preset the settings started from ("quick", "cpu", "paper").
+    pub preset: &'static str,
     /// Synthetic videos (with a synthesised dataset).
     pub videos: usize,
     /// Frames per synthetic video.
@@ -200,30 +136,61 @@ pub struct CompareSettings {
     pub threshold: f64,
 }
 
-impl CompareSettings {
-    /// The settings of `preset`, seed 0, the default smoke intensity, threshold 0.3.
-    pub fn from_preset(preset: &Preset) -> Self {
-        Self {
-            preset: preset.name.to_string(),
-            videos: preset.videos,
-            frames: preset.frames,
-            width: preset.width,
-            height_px: preset.height_px,
-            width_px: preset.width_px,
-            epochs: preset.epochs,
-            batch: preset.batch,
-            max_minutes: preset.max_minutes,
-            seed: 0,
-            smoke_alpha: DEFAULT_ALPHA,
-            threshold: 0.3,
-        }
-    }
-}
+/// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
+pub const QUICK: CompareSettings = CompareSettings {
+    preset: "quick",
+    videos: 4,
+    frames: 6,
+    width: 0.125,
+    height_px: 128,
+    width_px: 160,
+    epochs: 2,
+    batch: 2,
+    max_minutes: None,
+    seed: 0,
+    smoke_alpha: DEFAULT_ALPHA,
+    threshold: 0.3,
+};
+
+/// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
+/// videos (8/2/4) at 40 frames each (enough motion for overlapping and border-cut tools in the test videos),
+/// networks at 1/8 width on 128×160 input, 12 epochs, with a 5-minute limit per network as a guard on slower
+/// machines (the epochs done are reported).
+pub const CPU: CompareSettings = CompareSettings {
+    preset: "cpu",
+    videos: 14,
+    frames: 40,
+    width: 0.125,
+    height_px: 128,
+    width_px: 160,
+    epochs: 12,
+    batch: 4,
+    max_minutes: Some(5.0),
+    seed: 0,
+    smoke_alpha: DEFAULT_ALPHA,
+    threshold: 0.3,
+};
+
+/// The paper's scale (for GPU users): 14 videos × 300 frames, width 1.0, 256×320, 50 epochs.
+pub const PAPER: CompareSettings = CompareSettings {
+    preset: "paper",
+    videos: 14,
+    frames: 300,
+    width: 1.0,
+    height_px: 256,
+    width_px: 320,
+    epochs: 50,
+    batch: 4,
+    max_minutes: None,
+    seed: 0,
+    smoke_alpha: DEFAULT_ALPHA,
+    threshold: 0.3,
+};
 
 impl Default for CompareSettings {
     /// The [`CPU`] preset.
     fn default() -> Self {
-        Self::from_preset(&CPU)
+        CPU
     }
 }
 
@@ -631,7 +598,7 @@ impl Comparison {
             .map(|r| r.table(&subsets))
             .collect::<std::result::Result<_, _>>()?;
         Ok(ComparisonOutcome {
-            settings: s.clone(),
+            settings: *s,
             data_dir: data_dir.to_path_buf(),
             training,
             outcome,

@@ -139,10 +139,7 @@ mod tests {
         timings.record_s("test (clean + smoke)", 2.5);
         timings.record_s("total", 3.0);
         ComparisonOutcome {
-            settings: CompareSettings {
-                seed: 5,
-                ..CompareSettings::from_preset(&QUICK)
-            },
+            settings: CompareSettings { seed: 5, ..QUICK },
             data_dir: PathBuf::from("/data/set"),
             training: vec![(
                 "dual".into(),

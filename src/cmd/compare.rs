@@ -16,8 +16,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use indicatif::ProgressBar;
 use kinseg::comparison::{
-    CompareSettings, Comparison, ComparisonProgress, MethodChoice, Preset, Timings, CPU, PAPER,
-    QUICK,
+    CompareSettings, Comparison, ComparisonProgress, MethodChoice, Timings, CPU, PAPER, QUICK,
 };
 use kinseg::experiment::StageProgress;
 use kinseg::provenance::Provenance;
@@ -130,7 +129,7 @@ fn parse_levels(text: &str) -> anyhow::Result<Vec<f64>> {
 
 /// The preset's settings with the options given on the command line, checked.
 fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
-    let p: &Preset = if args.quick {
+    let p: &CompareSettings = if args.quick {
         &QUICK
     } else if args.paper {
         &PAPER
@@ -145,7 +144,6 @@ fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
     let width = args.width.unwrap_or(p.width);
     kinseg_model::Width::new(width)?;
     let s = CompareSettings {
-        preset: p.name.to_string(),
         videos: args.videos.unwrap_or(p.videos),
         frames: args.frames.unwrap_or(p.frames),
         width,
@@ -156,7 +154,7 @@ fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
         max_minutes: args.max_minutes.or(p.max_minutes),
         seed: args.seed,
         smoke_alpha: args.alpha,
-        ..CompareSettings::from_preset(p)
+        ..*p
     };
     if s.epochs == 0 {
         bail!("--epochs 0: expected at least 1");

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 use image::{GrayImage, Luma};
 use serde_json::Value;
@@ -24,6 +24,26 @@ fn band(w: u32, h: u32, x0: u32, x1: u32, v: u8) -> GrayImage {
 fn save(img: &GrayImage, path: &Path) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     img.save(path).unwrap();
+}
+
+/// `kinseg eval --pred PRED --gt GT EXTRA…`.
+fn eval(pred: &Path, gt: &Path, extra: &[&dyn AsRef<std::ffi::OsStr>]) -> Output {
+    let mut cmd = kinseg();
+    cmd.arg("eval").arg("--pred").arg(pred).arg("--gt").arg(gt);
+    for a in extra {
+        cmd.arg(a);
+    }
+    cmd.output().unwrap()
+}
+
+/// `out`, after checking that the command succeeded.
+fn succeeded(out: Output) -> Output {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 fn keys(v: &Value) -> BTreeSet<&str> {
@@ -50,22 +70,11 @@ fn json_schema_is_exact_and_values_are_right() {
     let json_path = dir.path().join("out/eval.json");
     std::fs::create_dir_all(json_path.parent().unwrap()).unwrap();
     let md_path = dir.path().join("out/eval.md");
-    let out = kinseg()
-        .args(["eval", "--pred"])
-        .arg(&pred)
-        .arg("--gt")
-        .arg(&gt)
-        .arg("--json")
-        .arg(&json_path)
-        .arg("--markdown")
-        .arg(&md_path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeeded(eval(
+        &pred,
+        &gt,
+        &[&"--json", &json_path, &"--markdown", &md_path],
+    ));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("3 frames in 2 videos"), "{stdout}");
     // Overall medians: IoU of [1, 1/3, 1] and Dice of [1, 1/2, 1] are both 1; IQRs 1 − (1 + 1/3) / 2 and
@@ -221,20 +230,11 @@ fn metrics_are_chosen_by_name() {
     save(&band(8, 2, 0, 4, 255), &gt.join("v/0.png"));
     save(&band(8, 2, 2, 6, 255), &pred.join("v/0.png"));
     let json_path = dir.path().join("eval.json");
-    let out = kinseg()
-        .args(["eval", "--pred"])
-        .arg(&pred)
-        .arg("--gt")
-        .arg(&gt)
-        .args(["--metrics", "recall,precision", "--json"])
-        .arg(&json_path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeeded(eval(
+        &pred,
+        &gt,
+        &[&"--metrics", &"recall,precision", &"--json", &json_path],
+    ));
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(keys(&v["overall"]), set(&["recall", "precision"]));
     assert_eq!(
@@ -249,14 +249,7 @@ fn metrics_are_chosen_by_name() {
         "{stdout}"
     );
 
-    let out = kinseg()
-        .args(["eval", "--pred"])
-        .arg(&pred)
-        .arg("--gt")
-        .arg(&gt)
-        .args(["--metrics", "iou,IoU"])
-        .output()
-        .unwrap();
+    let out = eval(&pred, &gt, &[&"--metrics", &"iou,IoU"]);
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -112,13 +112,16 @@ fn sync_dir(dir: &Path) -> std::io::Result<()> {
 mod tests {
     use super::*;
 
-    fn names(dir: &Path) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
+    /// The entries of `dir`, as a set of names: what a write left there.
+    fn names(dir: &Path) -> std::collections::BTreeSet<String> {
+        let entries = std::fs::read_dir(dir).unwrap();
+        entries
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect()
+    }
+
+    fn set(names: &[&str]) -> std::collections::BTreeSet<String> {
+        names.iter().map(|n| n.to_string()).collect()
     }
 
     #[test]
@@ -134,7 +137,7 @@ mod tests {
         })
         .unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"three");
-        assert_eq!(names(dir.path()), ["out.txt"]);
+        assert_eq!(names(dir.path()), set(&["out.txt"]));
     }
 
     #[cfg(unix)]
@@ -165,7 +168,7 @@ mod tests {
         assert_eq!(e.path(), p);
         assert!(e.to_string().contains("keep.txt: cannot write"), "{e}");
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
-        assert_eq!(names(dir.path()), ["keep.txt"]);
+        assert_eq!(names(dir.path()), set(&["keep.txt"]));
     }
 
     #[test]
@@ -178,7 +181,7 @@ mod tests {
             IoError::Write { source, .. } => assert_eq!(source.kind(), ErrorKind::NotFound),
             other => panic!("{other:?}"),
         }
-        assert_eq!(names(dir.path()), Vec::<String>::new());
+        assert_eq!(names(dir.path()), set(&[]));
     }
 
     #[test]
@@ -218,7 +221,7 @@ mod tests {
         let bytes = std::fs::read(&p).unwrap();
         assert_eq!(bytes.len(), 4096);
         assert!(bytes.iter().all(|&b| b == bytes[0]));
-        assert_eq!(names(dir.path()), ["shared.bin"]);
+        assert_eq!(names(dir.path()), set(&["shared.bin"]));
     }
 
     #[test]
