@@ -8,6 +8,7 @@
 //! the crop (0 outside it), quantised to 8 bits and binarised at the threshold, so a compare run and
 //! `predict` + `eval` give the same numbers.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -181,22 +182,80 @@ pub fn predict_at_ground_truth(
     sims: Option<&[GrayImage]>,
     gt_size: (u32, u32),
 ) -> Result<Vec<GrayImage>> {
-    let Some(first) = frames.first() else {
-        return Ok(Vec::new());
-    };
-    let (fw, fh) = first.dimensions();
-    let sims = if seg.needs_sim_mask() {
-        Some(sims.ok_or_else(|| {
-            ExperimentError::Invalid(format!("{} needs the simulated masks", seg.name()))
-        })?)
-    } else {
-        None
-    };
-    let (gw, gh) = gt_size;
-    match InputSize::of(seg) {
-        InputSize::Native => {
-            let probs = seg.predict(frames, sims)?;
-            Ok(probs
+    let sims = if seg.needs_sim_mask() { sims } else { None };
+    let batch = PreparedBatch::new(InputSize::of(seg), frames, sims)?;
+    batch.predict(seg, gt_size)
+}
+
+/// A batch of raw frames (and simulated masks) as the methods of one [`InputSize`] see it: prepared once and
+/// shared by every method of that size (frames Catmull–Rom, masks nearest, inside the dataset's crop).
+struct PreparedBatch<'a> {
+    frames: Cow<'a, [RgbImage]>,
+    sims: Option<Cow<'a, [GrayImage]>>,
+    /// The raw frames' size (width, height).
+    frame_size: (u32, u32),
+    /// Where a method's output goes back into the frame (x, y, width, height); `None` for native input (the
+    /// output is resized to the ground truth as a whole).
+    crop: Option<(u32, u32, u32, u32)>,
+}
+
+impl<'a> PreparedBatch<'a> {
+    fn new(
+        input: InputSize,
+        frames: &'a [RgbImage],
+        sims: Option<&'a [GrayImage]>,
+    ) -> Result<Self> {
+        let frame_size = frames.first().map_or((0, 0), |f| f.dimensions());
+        let (fw, fh) = frame_size;
+        Ok(match input {
+            InputSize::Native => Self {
+                frames: Cow::Borrowed(frames),
+                sims: sims.map(Cow::Borrowed),
+                frame_size,
+                crop: None,
+            },
+            InputSize::Resized { height, width } => {
+                let pre = Preprocess {
+                    height,
+                    width,
+                    ..Preprocess::for_frame_size(fw, fh)
+                };
+                let small: Vec<RgbImage> = frames
+                    .iter()
+                    .map(|f| pre.frame(f))
+                    .collect::<std::result::Result<_, _>>()?;
+                let small_sims: Option<Vec<GrayImage>> = sims
+                    .map(|s| s.iter().map(|m| pre.mask(m)).collect())
+                    .transpose()?;
+                Self {
+                    frames: Cow::Owned(small),
+                    sims: small_sims.map(Cow::Owned),
+                    frame_size,
+                    crop: Some(match pre.crop {
+                        Some(c) => (c.x, c.y, c.width, c.height),
+                        None => (0, 0, fw, fh),
+                    }),
+                }
+            }
+        })
+    }
+
+    /// `seg`'s probability maps of this batch as 8-bit images of `gt_size` (width, height).
+    fn predict(&self, seg: &dyn Segmenter, gt_size: (u32, u32)) -> Result<Vec<GrayImage>> {
+        if self.frames.is_empty() {
+            return Ok(Vec::new());
+        }
+        let sims = if seg.needs_sim_mask() {
+            Some(self.sims.as_deref().ok_or_else(|| {
+                ExperimentError::Invalid(format!("{} needs the simulated masks", seg.name()))
+            })?)
+        } else {
+            None
+        };
+        let (gw, gh) = gt_size;
+        let Some((cx, cy, cw, ch)) = self.crop else {
+            let probs = seg.predict(&self.frames, sims)?;
+            return Ok(probs
                 .iter()
                 .map(|p| {
                     let g = kinseg_model::train::to_gray(p);
@@ -206,47 +265,30 @@ pub fn predict_at_ground_truth(
                         imageops::resize(&g, gw, gh, imageops::FilterType::Triangle)
                     }
                 })
-                .collect())
+                .collect());
+        };
+        let probs = seg.predict(&self.frames, sims)?;
+        // The crop is in frame pixels; the ground truth may differ in size only if the dataset is broken.
+        let (fw, fh) = self.frame_size;
+        if (gw, gh) != (fw, fh) {
+            return Err(ExperimentError::Invalid(format!(
+                "ground truth {gw}×{gh} and frame {fw}×{fh} differ in size"
+            )));
         }
-        InputSize::Resized { height, width } => {
-            let pre = Preprocess {
-                height,
-                width,
-                ..Preprocess::for_frame_size(fw, fh)
-            };
-            let small: Vec<RgbImage> = frames
-                .iter()
-                .map(|f| pre.frame(f))
-                .collect::<std::result::Result<_, _>>()?;
-            let small_sims: Option<Vec<GrayImage>> = sims
-                .map(|s| s.iter().map(|m| pre.mask(m)).collect())
-                .transpose()?;
-            let probs = seg.predict(&small, small_sims.as_deref())?;
-            let (cx, cy, cw, ch) = match pre.crop {
-                Some(c) => (c.x, c.y, c.width, c.height),
-                None => (0, 0, fw, fh),
-            };
-            // The crop is in frame pixels; the ground truth may differ in size only if the dataset is broken.
-            if (gw, gh) != (fw, fh) {
-                return Err(ExperimentError::Invalid(format!(
-                    "ground truth {gw}×{gh} and frame {fw}×{fh} differ in size"
-                )));
-            }
-            Ok(probs
-                .iter()
-                .map(|p| {
-                    let g = kinseg_model::train::to_gray(p);
-                    let inside = if g.dimensions() == (cw, ch) {
-                        g
-                    } else {
-                        imageops::resize(&g, cw, ch, imageops::FilterType::Triangle)
-                    };
-                    let mut full = GrayImage::from_pixel(gw, gh, Luma([0]));
-                    imageops::replace(&mut full, &inside, i64::from(cx), i64::from(cy));
-                    full
-                })
-                .collect())
-        }
+        Ok(probs
+            .iter()
+            .map(|p| {
+                let g = kinseg_model::train::to_gray(p);
+                let inside = if g.dimensions() == (cw, ch) {
+                    g
+                } else {
+                    imageops::resize(&g, cw, ch, imageops::FilterType::Triangle)
+                };
+                let mut full = GrayImage::from_pixel(gw, gh, Luma([0]));
+                imageops::replace(&mut full, &inside, i64::from(cx), i64::from(cy));
+                full
+            })
+            .collect())
     }
 }
 
@@ -420,9 +462,19 @@ impl Experiment {
                         _ => &clean,
                     };
                     let mut preds = Vec::with_capacity(self.methods.len());
+                    // Each input size's frames and masks are prepared once, for every method of that size.
+                    let mut prepared: Vec<(InputSize, PreparedBatch)> = Vec::new();
                     for m in &self.methods {
-                        let p = predict_at_ground_truth(m.as_ref(), frames, sim_masks, gt_size)?;
-                        preds.push(p);
+                        let input = InputSize::of(m.as_ref());
+                        let at = match prepared.iter().position(|(i, _)| *i == input) {
+                            Some(at) => at,
+                            None => {
+                                prepared
+                                    .push((input, PreparedBatch::new(input, frames, sim_masks)?));
+                                prepared.len() - 1
+                            }
+                        };
+                        preds.push(prepared[at].1.predict(m.as_ref(), gt_size)?);
                     }
                     let sc = &mut scores[ci];
                     for (k, (rec, gt)) in chunk.iter().zip(&gts).enumerate() {
