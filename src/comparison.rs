@@ -13,6 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use kinseg_calibrate::{CalibrationOptions, VideoCalibrator};
 use kinseg_data::{generate, DataError, Dataset, Split, SynthConfig, SynthJob, DEFAULT_ALPHA};
 use kinseg_metrics::{
     write_box_plot, write_png, BoxPlotOptions, Dice, Iou, MetricsError, Report, Subset, Table,
@@ -24,6 +25,7 @@ use kinseg_model::{
 };
 use serde_json::json;
 
+use crate::calibration::{add_methods, calibrated_reports, predict_targets, CalibrationRecord};
 use crate::experiment::{Experiment, ExperimentError, Outcome, SmokeSpec, StageProgress};
 use crate::noise::{noise_simulation, NoiseStudy};
 use crate::verdict::VerdictSpec;
@@ -315,6 +317,9 @@ pub struct ComparisonOutcome {
     pub tables: Vec<Table>,
     /// The kinematic-noise study, when asked for.
     pub noise: Option<NoiseStudy>,
+    /// The test-time calibrations (`--calibrate`): which network's predictions, and one record per video,
+    /// condition and noise level.
+    pub calibration: Option<(String, Vec<CalibrationRecord>)>,
     /// The stages' wall-clock seconds.
     pub timings: Timings,
 }
@@ -373,6 +378,9 @@ pub struct Comparison {
     pub resume: bool,
     /// The ordering the verdict checks; its reference is every method's partner in the paired tests.
     pub verdict: VerdictSpec,
+    /// Also correct each test video's kinematics from an image-only network's predictions and test the
+    /// sim-mask methods again on the corrected masks ([`crate::calibration`]).
+    pub calibrate: bool,
 }
 
 impl Comparison {
@@ -591,6 +599,25 @@ impl Comparison {
             None => None,
         };
 
+        let mut outcome = outcome;
+        let mut noise = noise;
+        let calibration = if self.calibrate {
+            let t = Instant::now();
+            let rec = self.calibrate_test_videos(
+                &mut exp,
+                &training,
+                data_dir,
+                &test,
+                &mut outcome,
+                noise.as_mut(),
+                progress,
+            )?;
+            timings.record("test-time calibration", t);
+            Some(rec)
+        } else {
+            None
+        };
+
         let subsets = report_subsets();
         let tables: Vec<Table> = outcome
             .reports
@@ -604,8 +631,136 @@ impl Comparison {
             outcome,
             tables,
             noise,
+            calibration,
             timings,
         })
+    }
+
+    /// `--calibrate`: the image-only network with the best validation IoU predicts every test frame (clean and
+    /// smoky), each video's rig (with each noise level's added error) is calibrated to those predictions per
+    /// condition, and the sim-mask methods run again on masks drawn with the corrections; their scores join the
+    /// reports (and the noise study) as "<method> (calibrated)".
+    #[allow(clippy::too_many_arguments)] // the run's state, each named at the call
+    fn calibrate_test_videos(
+        &self,
+        exp: &mut Experiment,
+        training: &[(String, TrainingRecord)],
+        data_dir: &Path,
+        test: &[&kinseg_data::Video],
+        outcome: &mut Outcome,
+        noise: Option<&mut NoiseStudy>,
+        progress: &mut dyn ComparisonProgress,
+    ) -> Result<(String, Vec<CalibrationRecord>)> {
+        let s = &self.settings;
+        let source = training
+            .iter()
+            .filter(|(name, _)| {
+                exp.methods
+                    .iter()
+                    .any(|m| m.name() == name.as_str() && !m.needs_sim_mask())
+            })
+            .max_by(|a, b| a.1.best_val_iou.total_cmp(&b.1.best_val_iou))
+            .map(|(name, _)| name.clone())
+            .ok_or_else(|| {
+                ComparisonError::Invalid(
+                    "--calibrate fits the kinematics to an image-only network's predictions: add ternausnet11 or rasnet to the methods".into(),
+                )
+            })?;
+        progress.message(&format!(
+            "test-time calibration from {source}'s predictions (the image-only network best on validation)"
+        ));
+        let n_test: usize = test.iter().map(|v| v.frames.len()).sum();
+        let targets = {
+            let seg = exp
+                .methods
+                .iter()
+                .find(|m| m.name() == source)
+                .ok_or_else(|| ComparisonError::Invalid(format!("internal: no method {source}")))?;
+            progress.stage_start("calibration targets", n_test as u64);
+            let p: &dyn ComparisonProgress = &*progress;
+            let t = predict_targets(seg.as_ref(), test, exp.smoke, exp.batch, &|n| {
+                p.stage_advance(n)
+            })?;
+            progress.stage_end();
+            t
+        };
+        let sim_methods: Vec<Box<dyn Segmenter>> = std::mem::take(&mut exp.methods)
+            .into_iter()
+            .filter(|m| m.needs_sim_mask())
+            .collect();
+        if sim_methods.is_empty() {
+            return Err(ComparisonError::Invalid(
+                "--calibrate corrects the simulated masks: add sim-only or dual to the methods"
+                    .into(),
+            ));
+        }
+        let sub = Experiment {
+            methods: sim_methods,
+            metrics: vec![Box::new(Iou), Box::new(Dice)],
+            smoke: exp.smoke,
+            threshold: exp.threshold,
+            batch: exp.batch,
+            reference: None,
+            overlays: false,
+        };
+        let calibrator = VideoCalibrator {
+            options: CalibrationOptions {
+                seed: s.seed,
+                ..CalibrationOptions::default()
+            },
+            ..VideoCalibrator::default()
+        };
+        let mut levels = vec![0.0];
+        if let Some(l) = &self.noise_levels_mm {
+            levels.extend(l.iter().copied().filter(|&v| v != 0.0));
+        }
+        let mut records = Vec::new();
+        let mut iou_levels: Vec<(f64, Report)> = Vec::new();
+        for &level in &levels {
+            progress.stage_start(
+                &format!("calibrated, {level} mm"),
+                (n_test * sub.conditions().len()) as u64,
+            );
+            let seed = s.seed;
+            let (reports, recs) = {
+                let p: &dyn ComparisonProgress = &*progress;
+                calibrated_reports(
+                    &sub,
+                    &calibrator,
+                    &|| noise_simulation(level, seed),
+                    data_dir,
+                    test,
+                    &targets,
+                    level,
+                    &outcome.reports,
+                    &|n| p.stage_advance(n),
+                )?
+            };
+            progress.stage_end();
+            records.extend(recs);
+            if level == 0.0 {
+                for (main, extra) in outcome.reports.iter_mut().zip(&reports) {
+                    add_methods(main, extra)?;
+                }
+            }
+            if let Some(iou) = reports.into_iter().find(|r| r.metric() == "iou") {
+                iou_levels.push((level, iou));
+            }
+        }
+        if let Some(study) = noise {
+            let at: Vec<(f64, &Report)> = study
+                .levels_mm
+                .iter()
+                .filter_map(|l| {
+                    iou_levels
+                        .iter()
+                        .find(|(v, _)| v == l)
+                        .map(|(v, r)| (*v, r))
+                })
+                .collect();
+            study.extend(NoiseStudy::from_reports(&at)?)?;
+        }
+        Ok((source, records))
     }
 
     fn train_one(

@@ -12,6 +12,7 @@
 
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod comparison;
 pub mod experiment;
 #[cfg(test)]

@@ -32,6 +32,9 @@ enum Command {
     Groundtruth(cmd::groundtruth::GroundTruthArgs),
     /// Agreement (IoU per frame, median / IQR) of two mask folders of the same motion.
     Agreement(cmd::groundtruth::AgreementArgs),
+    /// Per video and PSM, the base pose (optionally joint-zero offsets) fitted so the rendered tool silhouettes
+    /// agree with target masks (ground truth or predictions): corrected rig.toml files and a summary.
+    Calibrate(cmd::calibrate::CalibrateArgs),
     /// Seeded fBm smoke over a folder of frames.
     Smoke(cmd::smoke::SmokeArgs),
     /// A synthetic dVRK dataset: frames, green-screen ground truth, recorded kinematics, simulated masks.
@@ -56,6 +59,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => cmd::eval::run(&args),
         Command::Groundtruth(args) => cmd::groundtruth::run(&args),
         Command::Agreement(args) => cmd::groundtruth::run_agreement(&args),
+        Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Smoke(args) => cmd::smoke::run(&args),
         Command::Synth(args) => cmd::synth::run(&args),
         Command::Train(args) => cmd::train::run(&args),

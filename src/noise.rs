@@ -267,6 +267,24 @@ impl NoiseStudy {
         })
     }
 
+    /// Adds the methods and rows of `other`, a study of the same metric at the same levels (e.g. the calibrated
+    /// methods of `kinseg compare --calibrate`).
+    pub fn extend(&mut self, other: NoiseStudy) -> Result<()> {
+        if other.metric != self.metric || other.levels_mm != self.levels_mm {
+            return Err(ExperimentError::Invalid(format!(
+                "internal: a {} study at {:?} mm cannot extend a {} study at {:?} mm",
+                other.metric, other.levels_mm, self.metric, self.levels_mm
+            )));
+        }
+        for m in other.methods {
+            if !self.methods.contains(&m) {
+                self.methods.push(m);
+            }
+        }
+        self.rows.extend(other.rows);
+        Ok(())
+    }
+
     fn cell(&self, level: f64, condition: &str, method: &str) -> Option<&Summary> {
         self.rows
             .iter()

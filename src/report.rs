@@ -58,6 +58,14 @@ pub fn write_report(
         "kinematic_noise": result.noise,
         "timings_s": result.timings.stages().iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
     });
+    let mut report_json = report_json;
+    if let (Some((source, records)), Some(obj)) = (&result.calibration, report_json.as_object_mut())
+    {
+        obj.insert(
+            "calibration".into(),
+            json!({ "predictions_of": source, "videos": records }),
+        );
+    }
     write_atomic(&out_dir.join("report.csv"), csv.as_bytes())?;
     write_atomic(
         &out_dir.join("report.json"),

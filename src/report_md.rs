@@ -95,6 +95,43 @@ pub fn markdown(
         let _ = writeln!(md, "{}", n.to_markdown());
         let _ = writeln!(md, "![kinematic noise](plots/kinematic_noise.svg)\n");
     }
+    if let Some((source, records)) = &result.calibration {
+        let _ = writeln!(md, "## Test-time calibration\n");
+        let _ = writeln!(
+            md,
+            "Each test video's PSM bases corrected (6 DoF per arm) so that the rendered masks agree with {source}'s \
+             predictions on that video (clean frames for the clean rows, smoky frames for the smoke rows; never the \
+             ground truth), then the masks drawn again: the \"(calibrated)\" methods above and in the noise study. \
+             IoU of the simulated masks with the predictions, inside the crop, median over frames.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| video | condition | added error (mm) | IoU before | IoU after | kept | correction per arm (mm, °) |\n|:---|:---|---:|---:|---:|:---|:---|"
+        );
+        for r in records {
+            let corr: Vec<String> = r
+                .correction
+                .iter()
+                .map(|(arm, (t, a))| format!("{arm} {t:.2} mm {a:.2}°"))
+                .collect();
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.3} | {:.3} | {} | {} |",
+                r.video,
+                r.condition,
+                r.base_error_mm,
+                r.median_iou_before,
+                r.median_iou_after,
+                if r.accepted { "yes" } else { "no" },
+                if corr.is_empty() {
+                    r.warnings.join("; ")
+                } else {
+                    corr.join(", ")
+                }
+            );
+        }
+        let _ = writeln!(md);
+    }
     let _ = writeln!(md, "## Figures\n");
     let iou = result.outcome.report("iou");
     for (subset, stem) in report_subsets().into_iter().zip(PLOT_STEMS) {
@@ -158,6 +195,7 @@ mod tests {
             },
             tables,
             noise: None,
+            calibration: None,
             timings,
         }
     }

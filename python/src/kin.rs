@@ -449,10 +449,7 @@ impl PyRig {
             };
             inner.arms.insert(
                 name,
-                kinseg_kinematics::Mount {
-                    frame,
-                    pose: pose_from_state(pose)?,
-                },
+                kinseg_kinematics::Mount::new(frame, pose_from_state(pose)?),
             );
         }
         Ok(Self { inner })

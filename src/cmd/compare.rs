@@ -72,6 +72,11 @@ pub struct CompareArgs {
     /// The kinematic-noise study: added base error levels in mm, comma-separated (e.g. 0,2,5,10).
     #[arg(long)]
     kinematic_noise: Option<String>,
+    /// Test-time calibration: correct each test video's kinematics from the best image-only network's
+    /// predictions (never the ground truth) and add the rows "sim-only (calibrated)" and "dual (calibrated)",
+    /// clean, with smoke and in the kinematic-noise study.
+    #[arg(long)]
+    calibrate: bool,
     /// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
     #[arg(long, conflicts_with = "paper")]
     quick: bool,
@@ -264,6 +269,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         out_dir: args.out.clone(),
         resume: args.resume,
         verdict: VerdictSpec::paper(),
+        calibrate: args.calibrate,
     };
     let mut progress = BarProgress::new();
 

@@ -321,3 +321,76 @@ fn compare_rejects_bad_options_with_one_clear_message() {
     }
     assert!(!dir.path().join("r").join("report.md").exists());
 }
+
+#[test]
+fn calibrate_adds_the_calibrated_rows_and_a_refused_correction_changes_nothing() {
+    // The quick preset's networks are untrained (2 epochs on 12 frames): their predictions do not look like the
+    // tools, so every test-time calibration must be refused and the calibrated rows must equal the plain ones.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report");
+    let (code, _, stderr) = kinseg(&[
+        "compare",
+        "--synth",
+        "--quick",
+        "--calibrate",
+        "--kinematic-noise",
+        "0,5",
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(code, 0, "stderr: {stderr}");
+    let j: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let cal = &j["calibration"];
+    let source = cal["predictions_of"].as_str().unwrap();
+    assert!(["ternausnet11", "rasnet"].contains(&source), "{source}");
+    // One record per test video (1), condition (2) and level (0 and 5 mm).
+    let records = cal["videos"].as_array().unwrap();
+    assert_eq!(records.len(), 4, "{cal}");
+    let tables = &j["tables"];
+    assert_eq!(
+        tables[0]["methods"],
+        serde_json::json!([
+            "ternausnet11",
+            "rasnet",
+            "dual",
+            "sim-only",
+            "dual (calibrated)",
+            "sim-only (calibrated)"
+        ])
+    );
+    for r in records {
+        let level = r["base_error_mm"].as_f64().unwrap();
+        assert!(level == 0.0 || level == 5.0, "{r}");
+        if r["accepted"] == false {
+            assert!(!r["warnings"].as_array().unwrap().is_empty(), "{r}");
+            assert_eq!(r["correction"], serde_json::json!({}), "{r}");
+        }
+    }
+    let refused = |condition: &str| {
+        records
+            .iter()
+            .filter(|r| r["condition"] == condition && r["base_error_mm"] == 0.0)
+            .all(|r| r["accepted"] == false)
+    };
+    for (condition, section) in [("clean", "no smoke"), ("smoke", "smoke")] {
+        if refused(condition) {
+            for m in ["sim-only", "dual"] {
+                assert_eq!(
+                    overall_median(tables, "iou", section, m),
+                    overall_median(tables, "iou", section, &format!("{m} (calibrated)")),
+                    "{m}, {section}"
+                );
+            }
+        }
+    }
+    // The noise study has the calibrated methods at both levels, and report.md the calibration section.
+    let methods = j["kinematic_noise"]["methods"].as_array().unwrap();
+    assert!(
+        methods.iter().any(|m| m == "dual (calibrated)"),
+        "{methods:?}"
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Test-time calibration"), "{md}");
+    assert!(md.contains(&format!("{source}'s predictions")), "{md}");
+}

@@ -7,6 +7,7 @@ mod common;
 
 mod bags;
 mod battery;
+mod calibrate;
 mod compare;
 mod endovis;
 mod eval;

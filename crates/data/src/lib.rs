@@ -12,6 +12,7 @@ pub mod recording;
 pub mod sim_masks;
 pub mod smoke;
 pub mod synth;
+pub mod truth;
 
 pub use endovis::{
     open_endovis2017, open_endovis2018, read_endovis2018_tool_colours, DatasetFormat, EndoVisSplit,
@@ -34,3 +35,4 @@ pub use smoke::{
 pub use synth::{
     generate, split_counts, KinematicError, SynthConfig, SynthJob, SynthRobot, VideoSummary,
 };
+pub use truth::{read_true_rig, true_rig_path, TRUE_RIG_FILE};

@@ -188,6 +188,40 @@ impl RenderedSimulation {
         &self.adjustments
     }
 
+    /// The tool drawn: its kinematics and its geometry.
+    pub fn tool(&self) -> (&Arc<dyn ArmKinematics>, &Arc<ToolModel>) {
+        (&self.arm, &self.model)
+    }
+
+    /// `video`'s joint values as this source reads them.
+    pub fn kinematics_of(&self, video: &Video) -> Result<Box<dyn KinematicSource>, DataError> {
+        self.kinematics.for_video(video)
+    }
+
+    /// `video`'s camera: its camera file, which must have the frames' size.
+    pub fn camera_of(video: &Video) -> Result<Camera, DataError> {
+        let camera = match &video.camera {
+            Some(p) => Camera::from_file(p)?,
+            None => {
+                return Err(DataError::Invalid(format!(
+                    "video {}: rendering its simulated masks needs its camera file (none in the manifest)",
+                    video.name
+                )))
+            }
+        };
+        if (camera.width_px, camera.height_px) != video.frame_size {
+            return Err(DataError::Invalid(format!(
+                "video {}: camera {}×{} but frames {}×{}",
+                video.name,
+                camera.width_px,
+                camera.height_px,
+                video.frame_size.0,
+                video.frame_size.1
+            )));
+        }
+        Ok(camera)
+    }
+
     /// The rig `video`'s masks are drawn with: its rig file (or the default rig), checked to place every PSM of
     /// `arms`, then adjusted.
     pub fn video_rig(&self, video: &Video, arms: &[String]) -> Result<Rig, DataError> {
@@ -266,20 +300,7 @@ impl SimMaskSource for RenderedSimulation {
                 video.name
             ))
         };
-        let camera = match &video.camera {
-            Some(p) => Camera::from_file(p)?,
-            None => return Err(missing("camera file")),
-        };
-        if (camera.width_px, camera.height_px) != video.frame_size {
-            return Err(DataError::Invalid(format!(
-                "video {}: camera {}×{} but frames {}×{}",
-                video.name,
-                camera.width_px,
-                camera.height_px,
-                video.frame_size.0,
-                video.frame_size.1
-            )));
-        }
+        let camera = Self::camera_of(video)?;
         let source = self.kinematics.for_video(video)?;
         if source.num_steps() != video.frames.len() {
             return Err(DataError::Invalid(format!(

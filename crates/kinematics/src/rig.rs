@@ -29,7 +29,11 @@
 //! frame = "camera"                   # "camera": fixed in the camera frame (a hand-eye result); "world": on the cart
 //! rotation = [[0.6000, 0.7690, -0.2205], [0.7004, -0.3717, 0.6094], [0.3867, -0.5201, -0.7616]]
 //! translation_m = [-0.0877, -0.0060, 0.0429]
+//! joint_offsets = [0, 0, 0, 0, 0, 0] # optional, zeros by default: added to the recorded joints 1–6 (dVRK
+//!                                    # order: rad, rad, m, rad, rad, rad) before forward kinematics
 //! ```
+//! `joint_offsets` (see [`Mount::joint_offsets`]) is written by [`Rig::to_toml_string`] only when some offset is
+//! non-zero, so a rig without offsets gives the same text as before offsets existed.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -60,13 +64,32 @@ pub enum MountFrame {
     Camera,
 }
 
-/// A PSM's base pose and the frame it is given in.
+/// A PSM's base pose, the frame it is given in, and the zero offsets of its first joints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mount {
     /// World or camera.
     pub frame: MountFrame,
     /// The PSM base's pose in that frame.
     pub pose: Isometry3<f64>,
+    /// Added to the recorded values of joints 1–6 (dVRK order: rad, rad, m, rad, rad, rad) before forward
+    /// kinematics: a calibration's joint-zero corrections. Zeros by default; the jaw has none.
+    pub joint_offsets: [f64; 6],
+}
+
+impl Mount {
+    /// A mount at `pose` in `frame`, without joint offsets.
+    pub fn new(frame: MountFrame, pose: Isometry3<f64>) -> Self {
+        Self {
+            frame,
+            pose,
+            joint_offsets: [0.0; 6],
+        }
+    }
+
+    /// Whether some joint offset is non-zero (a zero-offset mount leaves joint values untouched).
+    pub fn has_joint_offsets(&self) -> bool {
+        self.joint_offsets.iter().any(|&d| d != 0.0)
+    }
 }
 
 /// Arm bases and camera.
@@ -114,10 +137,7 @@ impl Default for Rig {
             if let Ok(in_camera) = isometry_from_rows(&r, &t, "default rig") {
                 rig.arms.insert(
                     name.into(),
-                    Mount {
-                        frame: MountFrame::World,
-                        pose: camera0 * in_camera,
-                    },
+                    Mount::new(MountFrame::World, camera0 * in_camera),
                 );
             }
         }
@@ -164,6 +184,12 @@ impl Rig {
     /// The camera (dVRK convention) in world at ECM joints `ecm_q`.
     pub fn camera_in_world(&self, ecm_q: &[f64; 4]) -> Isometry3<f64> {
         self.ecm_base_in_world * self.ecm_chain.tip_frame(ecm_q).to_isometry()
+    }
+
+    /// The offsets `arm`'s mount adds to the recorded values of joints 1–6 ([`Mount::joint_offsets`]; rad, rad,
+    /// m, rad, rad, rad), `None` when the rig has no such arm.
+    pub fn joint_offsets(&self, arm: &str) -> Option<&[f64; 6]> {
+        self.arms.get(arm).map(|m| &m.joint_offsets)
     }
 
     /// `arm`'s base in the dVRK camera frame at ECM joints `ecm_q` (`None`: the rig's own `ecm_q`).
@@ -250,13 +276,21 @@ impl Rig {
                 &m.translation_m,
                 &format!("{source}: arms.{name}"),
             )?;
-            rig.arms.insert(
-                name.clone(),
-                Mount {
-                    frame: m.frame,
-                    pose,
-                },
-            );
+            let mut mount = Mount::new(m.frame, pose);
+            if let Some(offsets) = m.joint_offsets {
+                if let Some((j, bad)) = offsets.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(KinematicsError::invalid(
+                        format!("{source}: arms.{name}.joint_offsets"),
+                        format!(
+                            "offset of joint {} is {bad}, expected a finite number ({})",
+                            j + 1,
+                            JOINT_OFFSET_UNITS
+                        ),
+                    ));
+                }
+                mount.joint_offsets = offsets;
+            }
+            rig.arms.insert(name.clone(), mount);
         }
         Ok(rig)
     }
@@ -285,6 +319,7 @@ impl Rig {
                             frame: m.frame,
                             rotation: p.rotation,
                             translation_m: p.translation_m,
+                            joint_offsets: m.has_joint_offsets().then_some(m.joint_offsets),
                         },
                     )
                 })
@@ -308,12 +343,36 @@ struct PoseFile {
     translation_m: [f64; 3],
 }
 
+/// The units of joints 1–6 in the dVRK's order, for messages.
+const JOINT_OFFSET_UNITS: &str = "joints 1–6 in dVRK order: rad, rad, m, rad, rad, rad";
+
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MountFile {
     frame: MountFrame,
     rotation: [[f64; 3]; 3],
     translation_m: [f64; 3],
+    #[serde(
+        default,
+        deserialize_with = "joint_offsets_of",
+        skip_serializing_if = "Option::is_none"
+    )]
+    joint_offsets: Option<[f64; 6]>,
+}
+
+/// `joint_offsets = [..]` with exactly 6 numbers; the error names the key (the caller adds file, line and column).
+fn joint_offsets_of<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<[f64; 6]>, D::Error> {
+    let values = Vec::<f64>::deserialize(d)?;
+    <[f64; 6]>::try_from(values.as_slice())
+        .map(Some)
+        .map_err(|_| {
+            serde::de::Error::custom(format!(
+                "joint_offsets has {} values, expected 6 ({JOINT_OFFSET_UNITS})",
+                values.len()
+            ))
+        })
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -324,4 +383,183 @@ struct RigFile {
     ecm_base_in_world: Option<PoseFile>,
     #[serde(default)]
     arms: BTreeMap<String, MountFile>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `Rig::default().to_toml_string()` as written before mounts had joint offsets (captured from `kinseg synth`'s
+    /// `rig.toml` at commit 93e894d): a rig without offsets must still give exactly this text.
+    const DEFAULT_RIG_TOML: &str = r#"scope = "straight"
+ecm_q = [
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+]
+
+[ecm_base_in_world]
+rotation = [
+    [
+    1.0,
+    0.0,
+    0.0,
+],
+    [
+    0.0,
+    1.0,
+    0.0,
+],
+    [
+    0.0,
+    0.0,
+    1.0,
+],
+]
+translation_m = [
+    0.0,
+    0.0,
+    0.0,
+]
+
+[arms.PSM1]
+frame = "world"
+rotation = [
+    [
+    0.599997333021119,
+    0.7690098082041958,
+    -0.22051556691828025,
+],
+    [
+    -0.7003492220267906,
+    0.3716808373544896,
+    -0.6093966871832623,
+],
+    [
+    -0.3866706189691864,
+    0.5200742927978768,
+    0.76158293205453,
+],
+]
+translation_m = [
+    -0.0876998398477468,
+    0.0060001601517020425,
+    -0.043600300100268725,
+]
+
+[arms.PSM2]
+frame = "world"
+rotation = [
+    [
+    0.8406298223034431,
+    -0.36891642969198646,
+    0.39653772803782394,
+],
+    [
+    0.5385829371893011,
+    0.6466926985236031,
+    -0.540108297885531,
+],
+    [
+    -0.057183228508253,
+    0.6675995967491125,
+    0.742321262525731,
+],
+]
+translation_m = [
+    0.1266001774152236,
+    -0.02009982258405793,
+    -0.048299608803004865,
+]
+"#;
+
+    #[test]
+    fn a_rig_without_offsets_writes_the_text_it_always_wrote() {
+        assert_eq!(Rig::default().to_toml_string(), DEFAULT_RIG_TOML);
+        let back = Rig::from_toml_str(DEFAULT_RIG_TOML, "rig.toml").unwrap();
+        for m in back.arms.values() {
+            assert_eq!(m.joint_offsets, [0.0; 6]);
+            assert!(!m.has_joint_offsets());
+        }
+        assert_eq!(back.joint_offsets("PSM1"), Some(&[0.0; 6]));
+        assert_eq!(back.joint_offsets("PSM3"), None);
+    }
+
+    #[test]
+    fn joint_offsets_round_trip_through_toml() {
+        let d = [0.0125, -0.003, 0.0005, 1e-7, -0.25, 0.0];
+        let mut rig = Rig::default();
+        if let Some(m) = rig.arms.get_mut("PSM2") {
+            m.joint_offsets = d;
+        }
+        let text = rig.to_toml_string();
+        // Written for PSM2 only (PSM1's are zero), in the form that reads back exactly.
+        assert_eq!(text.matches("joint_offsets").count(), 1, "{text}");
+        let psm2 = text.find("[arms.PSM2]").unwrap();
+        assert!(
+            text[psm2..].ends_with(
+                "joint_offsets = [\n    0.0125,\n    -0.003,\n    0.0005,\n    0.0000001,\n    -0.25,\n    0.0,\n]\n"
+            ),
+            "{text}"
+        );
+        let back = Rig::from_toml_str(&text, "rig.toml").unwrap();
+        assert_eq!(back.joint_offsets("PSM2"), Some(&d));
+        assert_eq!(back.joint_offsets("PSM1"), Some(&[0.0; 6]));
+        // (The poses are re-orthonormalised on reading, so only the offsets are compared as text.)
+        let again = back.to_toml_string();
+        assert_eq!(
+            again[again.find("joint_offsets").unwrap()..],
+            text[text.find("joint_offsets").unwrap()..]
+        );
+        // Integers are numbers too, as in the other arrays.
+        let text = DEFAULT_RIG_TOML.replace(
+            "[arms.PSM1]\n",
+            "[arms.PSM1]\njoint_offsets = [0, 0, 1, 0, 0, -2]\n",
+        );
+        let rig = Rig::from_toml_str(&text, "rig.toml").unwrap();
+        assert_eq!(
+            rig.joint_offsets("PSM1"),
+            Some(&[0.0, 0.0, 1.0, 0.0, 0.0, -2.0])
+        );
+    }
+
+    #[test]
+    fn bad_joint_offsets_are_refused_naming_file_arm_and_value() {
+        let with = |offsets: &str| {
+            DEFAULT_RIG_TOML.replace(
+                "[arms.PSM2]\n",
+                &format!("[arms.PSM2]\njoint_offsets = {offsets}\n"),
+            )
+        };
+        let line = with("[]")
+            .lines()
+            .position(|l| l.starts_with("joint_offsets"))
+            .unwrap()
+            + 1;
+        let e = Rig::from_toml_str(&with("[0.1, 0.2, 0.3, 0.4, 0.5]"), "rig.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&format!("rig.toml:{line}:")), "{e}");
+        assert!(e.contains("joint_offsets has 5 values, expected 6"), "{e}");
+        let e = Rig::from_toml_str(&with("[0, 0, 0, 0, 0, 0, 0]"), "rig.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("joint_offsets has 7 values, expected 6"), "{e}");
+        let e = Rig::from_toml_str(&with("[0, 0, nan, 0, 0, 0]"), "rig.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rig.toml: arms.PSM2.joint_offsets") && e.contains("joint 3 is NaN"),
+            "{e}"
+        );
+        let e = Rig::from_toml_str(&with("[0, 0, 0, 0, -inf, 0]"), "rig.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("joint 5 is -inf"), "{e}");
+        let e = Rig::from_toml_str(&with("\"zero\""), "rig.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&format!("rig.toml:{line}:")), "{e}");
+    }
 }

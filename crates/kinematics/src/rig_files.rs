@@ -156,13 +156,7 @@ pub fn rig_from_dvrk_json_str(text: &str, source: &str, file_name: Option<&str>)
         } else {
             pose
         };
-        rig.arms.insert(
-            arm,
-            Mount {
-                frame: MountFrame::Camera,
-                pose,
-            },
-        );
+        rig.arms.insert(arm, Mount::new(MountFrame::Camera, pose));
     } else if let (Some(name), Some(cp)) = (obj.get("name"), obj.get("measured_cp")) {
         let name = name.as_str().ok_or_else(|| {
             KinematicsError::parse(source, format!("\"name\" is {name}, expected a string"))
@@ -209,13 +203,8 @@ fn insert_world(rig: &mut Rig, name: &str, pose: Isometry3<f64>, source: &str) -
                 format!("arm {name:?} appears twice"),
             ));
         }
-        rig.arms.insert(
-            name.to_string(),
-            Mount {
-                frame: MountFrame::World,
-                pose,
-            },
-        );
+        rig.arms
+            .insert(name.to_string(), Mount::new(MountFrame::World, pose));
     } else if name == "ECM" {
         rig.ecm_base_in_world = pose;
     }
@@ -319,7 +308,7 @@ fn read_arms(arms: &Value, source: &str, rig: &mut Rig) -> Result<()> {
                 format!("arm {name:?} appears twice"),
             ));
         }
-        rig.arms.insert(name, Mount { frame, pose });
+        rig.arms.insert(name, Mount::new(frame, pose));
     }
     if let Some((_, pose)) = ecm_frame {
         if rig.arms.values().any(|m| m.frame == MountFrame::World) {

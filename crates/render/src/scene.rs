@@ -38,6 +38,10 @@ pub struct Scene {
     pub tools: Vec<SceneTool>,
 }
 
+/// Joint vectors up to this length get their mount's joint offsets in a stack buffer (longer ones, only URDF arms
+/// with many joints, in a heap copy).
+const OFFSET_BUFFER_LEN: usize = 16;
+
 /// The arm name whose joint values move the camera in [`SceneBuilder::build_step_into`].
 pub const ECM_ARM: &str = "ECM";
 
@@ -144,7 +148,9 @@ impl SceneBuilder {
         self.build_into(&qs, ecm_q.as_ref(), scene)
     }
 
-    /// [`SceneBuilder::build`] into an existing scene, reusing its buffers.
+    /// [`SceneBuilder::build`] into an existing scene, reusing its buffers. Each arm's joint values get its
+    /// mount's [`joint_offsets`](kinseg_kinematics::Mount::joint_offsets) added to the first `min(6, q.len())`
+    /// of them before forward kinematics.
     pub fn build_into(
         &self,
         arms: &[(&str, &[f64])],
@@ -164,7 +170,27 @@ impl SceneBuilder {
                 scene.tools[i].model = Arc::clone(model);
             }
             let frames = &mut scene.tools[i].frames;
-            self.arm.frames_into(q, frames)?;
+            match self.rig.joint_offsets(arm) {
+                Some(offsets) if offsets.iter().any(|&d| d != 0.0) => {
+                    // The mount's joint-zero corrections on the first min(6, len) values; a stack copy for
+                    // every arm up to OFFSET_BUFFER_LEN joints, a heap copy only beyond.
+                    let mut stack = [0.0; OFFSET_BUFFER_LEN];
+                    let mut heap = Vec::new();
+                    let shifted: &mut [f64] = if q.len() <= OFFSET_BUFFER_LEN {
+                        &mut stack[..q.len()]
+                    } else {
+                        heap.resize(q.len(), 0.0);
+                        &mut heap
+                    };
+                    shifted.copy_from_slice(q);
+                    for (v, d) in shifted.iter_mut().zip(offsets) {
+                        *v += d;
+                    }
+                    self.arm.frames_into(shifted, frames)?;
+                }
+                // Zero offsets: the recorded values as they are (bit for bit, signed zeros included).
+                _ => self.arm.frames_into(q, frames)?,
+            }
             for link in &mut frames.links {
                 *link = base * *link;
             }
@@ -174,5 +200,109 @@ impl SceneBuilder {
             frames.tip = base * frames.tip;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kinseg_kinematics::{Joint, Psm};
+
+    /// An arm whose frames echo its joint values (`links[k].translation.x = q[k]`), to see what it was given.
+    #[derive(Debug)]
+    struct Echo;
+
+    impl ArmKinematics for Echo {
+        fn name(&self) -> &str {
+            "echo"
+        }
+        fn dof(&self) -> usize {
+            0
+        }
+        fn joint(&self, _index: usize) -> Option<&Joint> {
+            None
+        }
+        fn tip(&self, _q: &[f64]) -> kinseg_kinematics::Result<Isometry3<f64>> {
+            Ok(Isometry3::identity())
+        }
+        fn frames_into(&self, q: &[f64], out: &mut PsmFrames) -> kinseg_kinematics::Result<()> {
+            out.links.clear();
+            out.links
+                .extend(q.iter().map(|&v| Isometry3::translation(v, 0.0, 0.0)));
+            Ok(())
+        }
+        fn jaw_tip_m(&self) -> f64 {
+            0.0
+        }
+    }
+
+    const D: [f64; 6] = [0.01, -0.02, 0.003, 0.1, -0.05, 0.07];
+
+    fn with_offsets(offsets: [f64; 6]) -> Rig {
+        let mut rig = Rig::default();
+        if let Some(m) = rig.arms.get_mut("PSM1") {
+            m.joint_offsets = offsets;
+        }
+        rig
+    }
+
+    #[test]
+    fn joint_offsets_render_as_the_zero_offset_rig_at_q_plus_d() {
+        let model = Arc::new(ToolModel::large_needle_driver());
+        let shifted = SceneBuilder::new(
+            with_offsets(D),
+            Psm::large_needle_driver(),
+            Arc::clone(&model),
+        );
+        let plain = SceneBuilder::new(Rig::default(), Psm::large_needle_driver(), model);
+        let q7 = [0.75, 0.02, 0.16, 0.3, -0.1, 0.2, 0.5];
+        let mut q7d = q7;
+        for (v, d) in q7d.iter_mut().zip(D) {
+            *v += d; // the jaw (7th value) has no offset
+        }
+        let q2 = [-0.65, -0.05, 0.16, 0.0, 0.1, -0.1];
+        let a = shifted
+            .build(&[("PSM1", &q7[..]), ("PSM2", &q2[..])], None)
+            .unwrap();
+        let b = plain
+            .build(&[("PSM1", &q7d[..]), ("PSM2", &q2[..])], None)
+            .unwrap();
+        assert_eq!(a.tools[0].frames, b.tools[0].frames);
+        // PSM2 has no offsets: untouched.
+        assert_eq!(a.tools[1].frames, b.tools[1].frames);
+        // 6 values (no jaw) too, and the offsets really move the tool.
+        let a6 = shifted.build(&[("PSM1", &q7[..6])], None).unwrap();
+        let b6 = plain.build(&[("PSM1", &q7d[..6])], None).unwrap();
+        assert_eq!(a6.tools[0].frames, b6.tools[0].frames);
+        let c6 = plain.build(&[("PSM1", &q7[..6])], None).unwrap();
+        assert_ne!(a6.tools[0].frames, c6.tools[0].frames);
+    }
+
+    #[test]
+    fn offsets_apply_to_the_first_min_6_len_values_of_any_arm() {
+        let model = Arc::new(ToolModel::large_needle_driver());
+        let shifted = SceneBuilder::new(with_offsets(D), Echo, Arc::clone(&model));
+        let plain = SceneBuilder::new(Rig::default(), Echo, model);
+        // 3 values (fewer than 6), 9 (stack buffer) and 20 (beyond it: the heap copy).
+        for n in [0usize, 3, 9, 20] {
+            let q: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
+            let got = shifted.build(&[("PSM1", &q)], None).unwrap();
+            let base = plain.build(&[("PSM1", &q)], None).unwrap();
+            let moved: Vec<f64> = got.tools[0]
+                .frames
+                .links
+                .iter()
+                .zip(&base.tools[0].frames.links)
+                .map(|(g, b)| (b.inverse() * g).translation.x)
+                .collect();
+            let expected: Vec<f64> = (0..n).map(|k| D.get(k).copied().unwrap_or(0.0)).collect();
+            assert_eq!(moved.len(), n);
+            for (k, (m, e)) in moved.iter().zip(&expected).enumerate() {
+                assert!(
+                    (m - e).abs() < 1e-12,
+                    "n = {n}, joint {k}: moved {m}, expected {e}"
+                );
+            }
+        }
     }
 }

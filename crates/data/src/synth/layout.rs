@@ -1,5 +1,6 @@
-//! The files of a synthetic dataset: per video its folders, `rig.toml`, `camera.toml`, the kinematics files and
-//! `meta.csv`, then `manifest.toml`; [`generate`] writes them and renders every frame.
+//! The files of a synthetic dataset: per video its folders, `rig.toml`, `rig_true.toml` (evaluation only, not in
+//! the manifest), `camera.toml`, the kinematics files and `meta.csv`, then `manifest.toml`; [`generate`] writes
+//! them and renders every frame.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -14,10 +15,11 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::frame::{render_frame, FrameResult, VideoCtx, Work};
-use super::plan::{mix, plan_video, split_counts, SynthConfig};
+use super::plan::{mix, plan_video, split_counts, SynthConfig, VideoPlan};
 use super::texture::{GREEN, PALETTES};
 use crate::error::DataError;
 use crate::manifest::{KinematicsFiles, Manifest, Split, VideoEntry};
+use crate::truth::true_rig_path;
 
 /// Which part of a dataset one run generates: groundtruth's [`FolderJob`] with videos as the items (videos `v`
 /// that the job's [`Shard`](kinseg_io::Shard) contains, `v mod count == index`, are this run's).
@@ -94,6 +96,20 @@ pub(crate) fn mkdir(path: &Path) -> Result<(), DataError> {
     })
 }
 
+/// The rig `rig_true.toml` holds: the true rig (the bases the frames were rendered with) with each PSM's
+/// `joint_offsets` = −bias, so that recorded values + offsets = true values (up to encoder noise and clamping).
+fn true_rig_of(plan: &VideoPlan) -> Rig {
+    let mut rig = plan.true_rig.clone();
+    for (arm, bias) in ["PSM1", "PSM2"].iter().zip(&plan.bias) {
+        if let Some(m) = rig.arms.get_mut(*arm) {
+            for (d, b) in m.joint_offsets.iter_mut().zip(bias) {
+                *d = -b;
+            }
+        }
+    }
+    rig
+}
+
 /// Generates the dataset under `out` (this `job`'s videos); `progress` is called once per finished frame.
 /// `manifest.toml` is written last, and only once every video of the dataset is complete (its `meta.csv`
 /// exists), so a dataset that opens is whole.
@@ -153,6 +169,11 @@ pub fn generate(
         // Files first, then render the simulated masks from what the files say (exact reproduction).
         let rig_text = Rig::default().to_toml_string();
         write_text_atomic(&dir.join("rig.toml"), &rig_text)?;
+        // Evaluation only, not in the manifest: the truth a calibration should recover.
+        write_text_atomic(
+            &true_rig_path(out, &plan.name),
+            &true_rig_of(&plan).to_toml_string(),
+        )?;
         let cam_text = cam.to_toml_string();
         write_text_atomic(&dir.join("camera.toml"), &cam_text)?;
         let nominal_rig = Rig::from_toml_str(&rig_text, "rig.toml")?;

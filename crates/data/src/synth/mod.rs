@@ -9,6 +9,9 @@
 //!   the RECORDED values: the true joint values plus a per-video joint-zero bias and per-frame encoder noise.
 //!   `rig.toml` is the nominal rig, so simulated masks drawn from the files are informative but misaligned,
 //!   as in real data.
+//! - **The truth, for evaluation only**: `rig_true.toml` holds the true rig with, per PSM, `joint_offsets` =
+//!   −bias (recorded + offsets = true, up to encoder noise and clamping). It is not in the manifest; methods must
+//!   never read it. Evaluations find it with [`crate::truth::read_true_rig`] to score a calibration.
 //! - **Frames**: procedural tissue in five palettes (the paper's chicken breast and back, lamb and pork loin,
 //!   beef sirloin), with fibres, varied global illumination, vignetting and moving specular highlights, and
 //!   shaded metallic tools. Test videos add blood on tools and tissue and kidney-like shapes never seen in
@@ -18,15 +21,17 @@
 //! - **Simulated masks**: rendered from the recorded values with the video's own `rig.toml` and
 //!   `camera.toml`, exactly as `kinseg render` does with the same files.
 //!
-//! The layout is [`crate::manifest`]'s, plus `meta.csv` per video (per frame: tools overlapping, a tool cut by
-//! the image border, tool pixels). Every file is written atomically and `manifest.toml` last: a folder without
-//! one is an interrupted run.
+//! The layout is [`crate::manifest`]'s, plus per video `rig_true.toml` (above) and `meta.csv` (per frame: tools
+//! overlapping, a tool cut by the image border, tool pixels). Every file is written atomically and
+//! `manifest.toml` last: a folder without one is an interrupted run.
 
 // The per-video draws (plan), the colours (texture), one frame with its ground truth and simulated mask (frame),
 // the files written (layout).
 mod frame;
 mod layout;
 mod plan;
+#[cfg(test)]
+mod tests;
 mod texture;
 
 pub use layout::{generate, SynthJob, VideoSummary};

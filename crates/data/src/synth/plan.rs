@@ -181,6 +181,9 @@ pub(super) struct VideoPlan {
     pub(super) true_q: Vec<[[f64; 7]; 2]>,
     pub(super) recorded_q: Vec<[[f64; 7]; 2]>,
     pub(super) true_rig: Rig,
+    /// The recorded values' joint-zero bias per arm (PSM1, PSM2): `recorded = true + bias + noise` before
+    /// clamping; joints 0..6, the jaw's is 0.
+    pub(super) bias: [[f64; 7]; 2],
     pub(super) tissue: Vec<[f32; 3]>,
     pub(super) blood: Option<Vec<f32>>,
     pub(super) seed: u64,
@@ -268,6 +271,7 @@ pub(super) fn plan_video(
         true_q,
         recorded_q,
         true_rig,
+        bias,
         tissue,
         blood,
         seed,
