@@ -68,6 +68,7 @@ fn run_experiment(
         batch: 4,
         reference: Some("dual".into()),
         overlays: false,
+        only: None,
     };
     let outcome = experiment.run(data, test, sims, &|_| {})?;
     for report in &outcome.reports {

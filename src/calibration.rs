@@ -132,11 +132,12 @@ pub fn calibrate_videos(
 }
 
 /// The calibrated rows at one noise level: `exp`'s methods (the sim-mask ones) run on `videos` with masks of
-/// `make_sim()` corrected per condition, their scores renamed with [`calibrated_name`]; one report per metric of
-/// `exp`, with the frames of `frames_like` (the main run's).
+/// `make_sim()` corrected per condition (each condition run alone, with its own corrections), their scores renamed
+/// with [`calibrated_name`]; one report per metric of `exp`, with the frames of `frames_like` (the main run's:
+/// every clean frame, then every smoky one).
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each named at the call
 pub fn calibrated_reports(
-    exp: &Experiment,
+    exp: &mut Experiment,
     calibrator: &VideoCalibrator,
     make_sim: &dyn Fn() -> Result<RenderedSimulation>,
     dataset_root: &Path,
@@ -147,46 +148,52 @@ pub fn calibrated_reports(
     progress: &dyn Fn(u64),
 ) -> Result<(Vec<Report>, Vec<CalibrationRecord>)> {
     let mut records = Vec::new();
-    let mut by_condition: Vec<(Condition, Vec<Report>)> = Vec::new();
-    for condition in exp.conditions() {
-        let sim = make_sim()?;
-        let (corrections, recs) =
-            calibrate_videos(calibrator, &sim, videos, targets, condition, base_error_mm)?;
-        records.extend(recs);
-        let sim = make_sim()?.with_adjustment(corrections);
-        let out = exp.run(dataset_root, videos, &sim, progress)?;
-        by_condition.push((condition, out.reports));
-    }
+    let mut runs: Vec<Vec<Report>> = Vec::new();
+    let only = exp.only;
+    let result = (|| -> Result<()> {
+        for condition in exp.conditions() {
+            let sim = make_sim()?;
+            let (corrections, recs) =
+                calibrate_videos(calibrator, &sim, videos, targets, condition, base_error_mm)?;
+            records.extend(recs);
+            let sim = make_sim()?.with_adjustment(corrections);
+            exp.only = Some(condition);
+            runs.push(exp.run(dataset_root, videos, &sim, progress)?.reports);
+        }
+        Ok(())
+    })();
+    exp.only = only;
+    result?;
+    let internal = |what: String| ExperimentError::Invalid(format!("internal: {what}"));
     let mut reports = Vec::new();
     for main in frames_like {
         let metric = main.metric();
-        let mut merged = Report::new(metric, main.frames().to_vec());
+        // The runs' frames, in condition order, are the main run's.
+        let per_run: Vec<&Report> = runs
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .find(|r| r.metric() == metric)
+                    .ok_or_else(|| internal(format!("no {metric} report")))
+            })
+            .collect::<Result<_>>()?;
+        let frames: Vec<_> = per_run
+            .iter()
+            .flat_map(|r| r.frames().iter().cloned())
+            .collect();
+        if frames != main.frames() {
+            return Err(internal(
+                "the calibrated runs saw other frames than the main run".into(),
+            ));
+        }
+        let mut merged = Report::new(metric, frames);
         for m in &exp.methods {
             let mut scores = Vec::with_capacity(main.frames().len());
-            for (i, f) in main.frames().iter().enumerate() {
-                let want = if f.smoke {
-                    Condition::Smoke
-                } else {
-                    Condition::Clean
-                };
-                let (_, reps) = by_condition
-                    .iter()
-                    .find(|(c, _)| *c == want)
-                    .ok_or_else(|| {
-                        ExperimentError::Invalid(format!("internal: no {} run", want.as_str()))
-                    })?;
-                let r = reps.iter().find(|r| r.metric() == metric).ok_or_else(|| {
-                    ExperimentError::Invalid(format!("internal: no {metric} report"))
-                })?;
-                if r.frames() != main.frames() {
-                    return Err(ExperimentError::Invalid(
-                        "internal: the calibrated run saw other frames than the main run".into(),
-                    ));
-                }
-                let s = r.scores(m.name()).ok_or_else(|| {
-                    ExperimentError::Invalid(format!("internal: no scores of {}", m.name()))
-                })?;
-                scores.push(s[i]);
+            for r in &per_run {
+                scores.extend_from_slice(
+                    r.scores(m.name())
+                        .ok_or_else(|| internal(format!("no scores of {}", m.name())))?,
+                );
             }
             merged.add_method(calibrated_name(m.name()), scores)?;
         }

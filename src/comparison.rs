@@ -548,6 +548,7 @@ impl Comparison {
             batch: 4,
             reference: Some(self.verdict.reference.clone()),
             overlays: true,
+            only: None,
         };
         for m in &self.methods {
             exp.methods.push(match m {
@@ -694,7 +695,7 @@ impl Comparison {
                     .into(),
             ));
         }
-        let sub = Experiment {
+        let mut sub = Experiment {
             methods: sim_methods,
             metrics: vec![Box::new(Iou), Box::new(Dice)],
             smoke: exp.smoke,
@@ -702,6 +703,7 @@ impl Comparison {
             batch: exp.batch,
             reference: None,
             overlays: false,
+            only: None,
         };
         let calibrator = VideoCalibrator {
             options: CalibrationOptions {
@@ -725,7 +727,7 @@ impl Comparison {
             let (reports, recs) = {
                 let p: &dyn ComparisonProgress = &*progress;
                 calibrated_reports(
-                    &sub,
+                    &mut sub,
                     &calibrator,
                     &|| noise_simulation(level, seed),
                     data_dir,

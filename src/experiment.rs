@@ -131,6 +131,8 @@ pub struct Experiment {
     pub reference: Option<String>,
     /// Draw one overlay figure per test video and condition.
     pub overlays: bool,
+    /// Run only this condition (`None`: the clean one and, with `smoke`, the smoky one).
+    pub only: Option<Condition>,
 }
 
 impl std::fmt::Debug for Experiment {
@@ -153,6 +155,7 @@ impl std::fmt::Debug for Experiment {
             .field("batch", &self.batch)
             .field("reference", &self.reference)
             .field("overlays", &self.overlays)
+            .field("only", &self.only)
             .finish()
     }
 }
@@ -360,6 +363,9 @@ impl Experiment {
         let mut c = vec![Condition::Clean];
         if self.smoke.is_some() {
             c.push(Condition::Smoke);
+        }
+        if let Some(only) = self.only {
+            c.retain(|&k| k == only);
         }
         c
     }

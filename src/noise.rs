@@ -167,6 +167,7 @@ impl NoiseStudy {
             batch: exp.batch,
             reference: None,
             overlays: false,
+            only: exp.only,
         };
         let mut reports: Vec<(f64, Report)> = Vec::new();
         let result = (|| -> Result<()> {

@@ -154,6 +154,7 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
         batch: 2,
         reference: Some("sim-only".into()),
         overlays: false,
+        only: None,
     };
     let outcome = exp.run(&data, &test, &SimulationFiles, &|_| {}).unwrap();
     let agreement = outcome.report("agreement").unwrap();

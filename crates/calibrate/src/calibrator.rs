@@ -286,7 +286,8 @@ struct ArmData {
 struct Worker {
     renderer: Box<dyn MaskRenderer + Send>,
     scene: Scene,
-    fk: PsmFrames,
+    /// Forward kinematics and joint values of the frame being placed.
+    scratch: (PsmFrames, Vec<f64>),
     mask: Vec<u8>,
     frames: std::ops::Range<usize>,
     out: Vec<Option<f64>>,
@@ -661,7 +662,7 @@ impl Calibrator {
                 Ok(Worker {
                     renderer: (self.renderer)()?,
                     scene: Scene::default(),
-                    fk: PsmFrames::default(),
+                    scratch: (PsmFrames::default(), Vec::new()),
                     mask: vec![0; pixels],
                     frames: (i * chunk).min(n)..((i + 1) * chunk).min(n),
                     out: Vec::new(),
@@ -729,18 +730,19 @@ impl Fit<'_> {
         d: &ArmData,
         dof: Dof,
         f: usize,
-        u: &[f64],
-        fk: &mut PsmFrames,
+        (c, cv): (&ArmCorrection, &Isometry3<f64>),
+        scratch: &mut (PsmFrames, Vec<f64>),
         tool: &mut SceneTool,
     ) -> Result<()> {
-        let c = correction_of(u, d.pivot);
-        let m = d.a[f] * c.transform_cv() * d.a[f].inverse() * d.base[f];
+        let m = d.a[f] * cv * d.a[f].inverse() * d.base[f];
+        let (fk, q) = scratch;
         let src: &PsmFrames = if dof == Dof::BaseJoints {
-            let mut q = d.q[f].clone();
+            q.clear();
+            q.extend_from_slice(&d.q[f]);
             for (v, o) in q.iter_mut().zip(c.joint_offsets) {
                 *v += o;
             }
-            cal.arm.frames_into(&q, fk)?;
+            cal.arm.frames_into(q, fk)?;
             fk
         } else {
             &d.links[f]
@@ -769,6 +771,14 @@ impl Fit<'_> {
         let (cal, data, dof) = (self.cal, self.data, self.dof);
         let camera = &cal.camera;
         let arms: Vec<usize> = (0..data.len()).filter(|&a| a != skip).collect();
+        let placements: Vec<(ArmCorrection, Isometry3<f64>)> = arms
+            .iter()
+            .map(|&a| {
+                let c = correction_of(&est[a], data[a].pivot);
+                let cv = c.transform_cv();
+                (c, cv)
+            })
+            .collect();
         let chunks: Vec<&mut [Vec<u8>]> = split_by(&mut self.others, self.workers);
         self.workers
             .par_iter_mut()
@@ -780,14 +790,14 @@ impl Fit<'_> {
                         mask.fill(0);
                         continue;
                     }
-                    for (t, &a) in arms.iter().enumerate() {
+                    for (t, (&a, c)) in arms.iter().zip(&placements).enumerate() {
                         Self::place(
                             cal,
                             &data[a],
                             dof,
                             f,
-                            &est[a],
-                            &mut wk.fk,
+                            (&c.0, &c.1),
+                            &mut wk.scratch,
                             &mut wk.scene.tools[t],
                         )?;
                     }
@@ -816,13 +826,23 @@ impl Fit<'_> {
     ) -> Result<Vec<Option<f64>>> {
         let (cal, d, dof) = (self.cal, &self.data[a], self.dof);
         let (others, osums) = (&self.others, &self.other_sums);
+        let c = correction_of(u, d.pivot);
+        let cv = c.transform_cv();
         self.workers
             .par_iter_mut()
             .try_for_each(|wk| -> Result<()> {
                 Self::set_tools(&mut wk.scene, &cal.model, 1);
                 wk.out.clear();
                 for f in wk.frames.clone() {
-                    Self::place(cal, d, dof, f, u, &mut wk.fk, &mut wk.scene.tools[0])?;
+                    Self::place(
+                        cal,
+                        d,
+                        dof,
+                        f,
+                        (&c, &cv),
+                        &mut wk.scratch,
+                        &mut wk.scene.tools[0],
+                    )?;
                     wk.renderer.render(
                         &wk.scene,
                         &cal.camera,
