@@ -685,11 +685,14 @@ impl Comparison {
             progress.stage_end();
             t
         };
-        let sim_methods: Vec<Box<dyn Segmenter>> = std::mem::take(&mut exp.methods)
-            .into_iter()
-            .filter(|m| m.needs_sim_mask())
-            .collect();
+        // The sim-mask methods are lent to the calibrated runs and given back in their order, also on error.
+        let names: Vec<String> = exp.methods.iter().map(|m| m.name().to_string()).collect();
+        let (sim_methods, without): (Vec<Box<dyn Segmenter>>, Vec<_>) =
+            std::mem::take(&mut exp.methods)
+                .into_iter()
+                .partition(|m| m.needs_sim_mask());
         if sim_methods.is_empty() {
+            exp.methods = without;
             return Err(ComparisonError::Invalid(
                 "--calibrate corrects the simulated masks: add sim-only or dual to the methods"
                     .into(),
@@ -718,37 +721,50 @@ impl Comparison {
         }
         let mut records = Vec::new();
         let mut iou_levels: Vec<(f64, Report)> = Vec::new();
-        for &level in &levels {
-            progress.stage_start(
-                &format!("calibrated, {level} mm"),
-                (n_test * sub.conditions().len()) as u64,
-            );
-            let seed = s.seed;
-            let (reports, recs) = {
-                let p: &dyn ComparisonProgress = &*progress;
-                calibrated_reports(
-                    &mut sub,
-                    &calibrator,
-                    &|| noise_simulation(level, seed),
-                    data_dir,
-                    test,
-                    &targets,
-                    level,
-                    &outcome.reports,
-                    &|n| p.stage_advance(n),
-                )?
-            };
-            progress.stage_end();
-            records.extend(recs);
-            if level == 0.0 {
-                for (main, extra) in outcome.reports.iter_mut().zip(&reports) {
-                    add_methods(main, extra)?;
+        let result = (|| -> Result<()> {
+            for &level in &levels {
+                progress.stage_start(
+                    &format!("calibrated, {level} mm"),
+                    (n_test * sub.conditions().len()) as u64,
+                );
+                let seed = s.seed;
+                let (reports, recs) = {
+                    let p: &dyn ComparisonProgress = &*progress;
+                    calibrated_reports(
+                        &mut sub,
+                        &calibrator,
+                        &|| noise_simulation(level, seed),
+                        data_dir,
+                        test,
+                        &targets,
+                        level,
+                        &outcome.reports,
+                        &|n| p.stage_advance(n),
+                    )?
+                };
+                progress.stage_end();
+                records.extend(recs);
+                if level == 0.0 {
+                    for (main, extra) in outcome.reports.iter_mut().zip(&reports) {
+                        add_methods(main, extra)?;
+                    }
+                }
+                if let Some(iou) = reports.into_iter().find(|r| r.metric() == "iou") {
+                    iou_levels.push((level, iou));
                 }
             }
-            if let Some(iou) = reports.into_iter().find(|r| r.metric() == "iou") {
-                iou_levels.push((level, iou));
-            }
-        }
+            Ok(())
+        })();
+        let mut back = std::mem::take(&mut sub.methods);
+        back.extend(without);
+        back.sort_by_key(|m| {
+            names
+                .iter()
+                .position(|n| n == m.name())
+                .unwrap_or(usize::MAX)
+        });
+        exp.methods = back;
+        result?;
         if let Some(study) = noise {
             let at: Vec<(f64, &Report)> = study
                 .levels_mm

@@ -52,7 +52,7 @@ use serde::{Deserialize, Serialize};
 use crate::correction::{ArmCorrection, Correction};
 use crate::error::{CalibrationError, Result};
 use crate::optimise::{nelder_mead, SearchSettings};
-use crate::target::{region_sum, Target};
+use crate::target::Target;
 
 /// Which parameters are fitted per arm.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -516,17 +516,24 @@ impl Calibrator {
             warnings.push("the target has no tool pixels in any frame: nothing to align to; the rig is left uncorrected".into());
         } else {
             for (li, &sigma) in options.blur_levels_px.iter().enumerate() {
-                let level = target.blurred(sigma);
+                // Level 0 px is the target itself (no copy).
+                let blurred;
+                let level = if sigma > 0.0 {
+                    blurred = target.blurred(sigma);
+                    &blurred
+                } else {
+                    target
+                };
                 let sums = level.tool_area_px();
                 if li > 0 {
-                    let per = fit.union_ious(&est, &level, &sums)?;
+                    let per = fit.union_ious(&est, level, &sums)?;
                     weights = robust_weights(&per);
                 }
                 let step = 3.0 * 0.5f64.powi(li as i32);
                 let rounds = if li == 0 { 2 } else { 1 };
                 for round in 0..rounds {
                     for a in 0..self.arms.len() {
-                        fit.render_others(&est, a, &level)?;
+                        fit.render_others(&est, a, level)?;
                         let mut starts = vec![est[a].clone()];
                         if li == 0 && round == 0 {
                             for _ in 1..options.starts {
@@ -551,7 +558,7 @@ impl Calibrator {
                                     if !bounds.inside(u) {
                                         return f64::INFINITY;
                                     }
-                                    match fit.arm_score(a, u, &level, &sums, &weights) {
+                                    match fit.arm_score(a, u, level, &sums, &weights) {
                                         Ok(v) => prior(u) - v,
                                         Err(e) => {
                                             failure.get_or_insert(e);
@@ -965,24 +972,4 @@ fn soft_iou(
     let inter = inter as f64 / 255.0;
     let union = count as f64 + target_sum - inter;
     (union > 0.5).then(|| inter / union)
-}
-
-/// The soft IoU of a rendered mask with a target mask of the same size over their whole area (for reports).
-pub fn mask_soft_iou(render: &[u8], target: &[u8], width: usize, height: usize) -> Option<f64> {
-    let region = crate::target::Region::full(width, height);
-    let t = Target {
-        width,
-        height,
-        masks: Vec::new(),
-        region,
-    };
-    let zeros = vec![0u8; render.len()];
-    soft_iou(
-        render,
-        &zeros,
-        (0, 0),
-        target,
-        &t,
-        region_sum(target, width, region),
-    )
 }

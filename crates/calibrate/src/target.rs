@@ -129,21 +129,19 @@ impl Target {
             .collect()
     }
 
-    /// The same target blurred by a Gaussian of `sigma_px` (working pixels; 0 returns a copy): the coarse levels
-    /// of the fit, whose wider edges let misaligned silhouettes feel the target from further away.
+    /// The same target blurred by a Gaussian of `sigma_px` (working pixels, > 0): the coarse levels of the fit,
+    /// whose wider edges let misaligned silhouettes feel the target from further away.
     pub fn blurred(&self, sigma_px: f64) -> Self {
-        if sigma_px <= 0.0 {
-            return self.clone();
-        }
         let kernel = gaussian_kernel(sigma_px);
-        let masks = self
-            .masks
-            .iter()
-            .map(|m| blur(m, self.width, self.region, &kernel))
-            .collect();
         Self {
-            masks,
-            ..self.clone()
+            width: self.width,
+            height: self.height,
+            masks: self
+                .masks
+                .iter()
+                .map(|m| blur(m, self.width, self.region, &kernel))
+                .collect(),
+            region: self.region,
         }
     }
 }
