@@ -73,8 +73,9 @@ pub struct CalibrateArgs {
     #[arg(long, default_value_t = 10.0, value_name = "DEG")]
     pub max_rotation_deg: f64,
     /// Weight of the prior on the correction's size (at 5 mm and 2°), subtracted from the mean IoU; 0: none.
-    #[arg(long, default_value_t = 0.01)]
-    pub prior_weight: f64,
+    /// [default: 0.001 with --target ground-truth, 0.01 with predictions]
+    #[arg(long, value_name = "W")]
+    pub prior_weight: Option<f64>,
     /// Output folder: `<video>/rig.toml`, `<video>/calibration.json`, `summary.csv` (created).
     #[arg(long, value_name = "CAL")]
     pub out: PathBuf,
@@ -302,16 +303,17 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     calibrator.options.min_iou = args.min_iou;
     calibrator.options.max_translation_mm = args.max_translation_mm;
     calibrator.options.max_rotation_deg = args.max_rotation_deg;
-    calibrator.options.prior_weight = args.prior_weight;
-    calibrator
-        .options
-        .validate()
-        .context("--starts, --min-iou, --max-translation-mm or --max-rotation-deg")?;
     let target = if args.target == "ground-truth" {
         TargetSource::GroundTruth
     } else {
         TargetSource::Predictions(PathBuf::from(&args.target))
     };
+    calibrator.options.prior_weight = args
+        .prior_weight
+        .unwrap_or_else(|| target.default_prior_weight());
+    calibrator.options.validate().context(
+        "--starts, --min-iou, --max-translation-mm, --max-rotation-deg or --prior-weight",
+    )?;
 
     let opened = args.dataset.open(&args.data)?;
     let videos = selected_videos(args, &opened.dataset.videos)?;

@@ -371,4 +371,69 @@ fn a_missing_target_or_a_bad_option_is_a_clear_error() {
     let (code, _, err) = calibrate(&data, &s(&dir.path().join("nowhere")), &cal, &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("nowhere"), "{err}");
+
+    let (code, _, err) = calibrate(&data, "ground-truth", &cal, &["--prior-weight=-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("prior weight -1") && err.contains("non-negative"),
+        "{err}"
+    );
+    assert!(!cal.join("video01").exists());
+}
+
+/// Issue 16's acceptance on the README's dataset (`kinseg synth --videos 4 --frames 40`, 720×576, seed 0), from the
+/// ground truth with `--dof base+joints`: every video's median IoU ≥ 0.95, the true base recovered to < 1 mm and
+/// < 0.3° (median over the 8 arms, and over the videos of each video's mean of its two arms), and the joint-zero
+/// offsets closer to the truth than the recorded zeros are (median absolute error below the median true offset).
+/// About 2 minutes with the test profile: `cargo test --test cli -- --ignored calibrate::`.
+#[test]
+#[ignore = "end to end on 4 videos × 40 frames at 720×576 (about 2 minutes)"]
+fn from_the_ground_truth_base_and_joints_recover_the_true_rig() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    synth_dataset(&data, 4, 40, "720x576", 0);
+    let cal = dir.path().join("cal");
+    let (code, _, err) = calibrate(&data, "ground-truth", &cal, &["--dof", "base+joints"]);
+    assert_eq!(code, 0, "{err}");
+    let rows = summary(&cal);
+    assert_eq!(rows.len(), 4);
+    let cell = |row: &BTreeMap<String, String>, col: &str| -> f64 { row[col].parse().unwrap() };
+    let (mut mm, mut deg, mut video_mm, mut video_deg) = (vec![], vec![], vec![], vec![]);
+    let (mut j2_err, mut j3_err, mut j2_true, mut j3_true) = (vec![], vec![], vec![], vec![]);
+    for row in &rows {
+        let video = &row["video"];
+        assert!(cell(row, "median_iou_after") >= 0.95, "{row:?}");
+        let truth = Rig::from_file(&data.join(video).join("rig_true.toml")).unwrap();
+        for (i, arm) in ["psm1", "psm2"].iter().enumerate() {
+            mm.push(cell(row, &format!("{arm}_error_mm")));
+            deg.push(cell(row, &format!("{arm}_error_deg")));
+            j2_err.push(cell(row, &format!("{arm}_joint2_error_deg")).abs());
+            j3_err.push(cell(row, &format!("{arm}_joint3_error_mm")).abs());
+            let o = truth.arms[["PSM1", "PSM2"][i]].joint_offsets;
+            j2_true.push(o[1].to_degrees().abs());
+            j3_true.push((o[2] * 1e3).abs());
+        }
+        video_mm.push((mm[mm.len() - 2] + mm[mm.len() - 1]) / 2.0);
+        video_deg.push((deg[deg.len() - 2] + deg[deg.len() - 1]) / 2.0);
+    }
+    let (mm, deg, video_mm, video_deg) =
+        (median(mm), median(deg), median(video_mm), median(video_deg));
+    assert!(
+        mm < 1.0 && video_mm < 1.0,
+        "base translation error {mm} mm (per video {video_mm} mm)"
+    );
+    assert!(
+        deg < 0.3 && video_deg < 0.3,
+        "base rotation error {deg}° (per video {video_deg}°)"
+    );
+    let (j2_err, j2_true) = (median(j2_err), median(j2_true));
+    let (j3_err, j3_true) = (median(j3_err), median(j3_true));
+    assert!(
+        j2_err < j2_true,
+        "joint 2: error {j2_err}° against true offsets of {j2_true}°"
+    );
+    assert!(
+        j3_err < j3_true,
+        "joint 3: error {j3_err} mm against true offsets of {j3_true} mm"
+    );
 }

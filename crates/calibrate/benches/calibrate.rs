@@ -1,7 +1,7 @@
 //! One video's calibration on one core: a synthetic 40-frame video (the first of `kinseg_data::generate`'s
 //! 4 videos × 40 frames at the default 720×576, generated once into a temporary folder), both PSMs, 6 DoF (base
-//! only), fitted at 320×256 from the ground truth with the default options (3 starts, blur levels 8, 4, 2, 1,
-//! 0 px), one worker inside a one-thread rayon pool. The time includes what `kinseg calibrate` does per video
+//! only), fitted at 320×256 from the ground truth with the options of `kinseg calibrate --target ground-truth`
+//! (3 starts, blur levels 8, 4, 2, 1, 0 px, the ground truth's prior weight), one worker inside a one-thread rayon pool. The time includes what `kinseg calibrate` does per video
 //! besides the search: the targets' resampling and the agreement before and after at 720×576.
 //!
 //! Run: `cargo bench -p kinseg-calibrate`. Target (issue): ≤ 10 s per video on one core.
@@ -14,8 +14,10 @@
 //! |---|---|---|---|
 //! | first version (a release build of the workspace beside it) | 11.37 (10.38–12.41) | 3,310 | 2.5–3.6 |
 //! | with the prior on the correction's size (fewer evaluations), on a quiet machine | 8.41 (7.91–8.92) | 2,974 | 1.0–1.2 |
+//! | the ground truth's prior weight (0.001 instead of 0.01), quiet machine | 8.76 (8.33–9.25) | 2,981 | 1.0 |
 //!
-//! The fit on video01 goes from a median IoU of 0.698 to 0.987 (accepted). Within the 10 s target.
+//! The fit on video01 goes from a median IoU of 0.698 to 0.990 (accepted; 0.987 with the weight 0.01). Within the
+//! 10 s target.
 
 use std::path::Path;
 use std::time::Duration;
@@ -37,11 +39,12 @@ fn bench_calibrate(c: &mut Criterion) {
     let video = &dataset.videos[0];
     let (targets, region) = TargetSource::GroundTruth.load(video).expect("ground truth");
     let sim = RenderedSimulation::new();
-    let calibrator = VideoCalibrator {
+    let mut calibrator = VideoCalibrator {
         working_width_px: 320,
         workers: 1,
         ..VideoCalibrator::default()
     };
+    calibrator.options.prior_weight = TargetSource::GroundTruth.default_prior_weight();
     assert_eq!(calibrator.working_size(video.frame_size), (320, 256));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

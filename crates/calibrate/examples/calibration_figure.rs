@@ -1,5 +1,5 @@
-//! The README's calibration figure: one synthetic video calibrated from its ground truth (default options, as
-//! `kinseg calibrate --target ground-truth` does), and four of its frames, evenly spaced, at half resolution in a
+//! The README's calibration figure: one synthetic video calibrated from its ground truth (the options
+//! `kinseg calibrate --target ground-truth` uses: the defaults with the ground truth's prior weight), and four of its frames, evenly spaced, at half resolution in a
 //! 2 × 2 grid (frames in reading order), each with three outlines: the target (ground truth) green, the mask the
 //! uncorrected rig renders red, the corrected rig's blue. The frame shows dimmed and grey so the outlines stand out
 //! (and the PNG stays small).
@@ -126,7 +126,9 @@ fn main() -> Result<(), Error> {
         .ok_or_else(|| format!("{}: no video {video_name}", dir.display()))?;
     let sim = RenderedSimulation::new();
     let (targets, region) = TargetSource::GroundTruth.load(video)?;
-    let cal = VideoCalibrator::default().calibrate(&sim, video, &targets, region)?;
+    let mut calibrator = VideoCalibrator::default();
+    calibrator.options.prior_weight = TargetSource::GroundTruth.default_prior_weight();
+    let cal = calibrator.calibrate(&sim, video, &targets, region)?;
     println!(
         "{}: median IoU {:.3} → {:.3}, accepted {}",
         cal.video, cal.before.median, cal.after.median, cal.calibration.accepted

@@ -4,11 +4,21 @@
 //! Per frame `f`, the soft IoU of the rendered mask `R_f` (every arm, binary) with the target `t_f` (0 … 1) inside
 //! the target's region: `I_f / (|R_f| + Σ t_f − I_f)` with `I_f = Σ_{p ∈ R_f} t_f(p)`. The fit maximises the
 //! weighted mean over frames minus a prior on the correction's size,
-//! `w_p · ((|t| / 5 mm)² + (|θ| / 2°)²)` with `w_p = 0.01` (with joints: + (δ₂ / 1°)² + (δ₃ / 2 mm)²): a 2 mm, 0.7°
-//! correction costs 0.003 of IoU, a 20 mm one 0.16, so a target that pins the pose down wins over the prior and one
-//! that does not (a tool barely in view, a network that misses half of it) cannot drag the base away; the scales
-//! are those of dVRK registrations (SPEC §2: good to 5–10 mm). Each frame counts at most 1, so a frame the
-//! target gets wrong (smoke hiding the tool, a false detection) pulls with bounded force; frames far below the
+//! `w_p · ((|t| / 5 mm)² + (|θ| / 2°)²)` (with joints: + (δ₂ / 1°)² + (δ₃ / 2 mm)²), on the scales of dVRK
+//! registrations (SPEC §2: good to 5–10 mm). Its weight depends on how far the target can be trusted:
+//! - [`PRIOR_WEIGHT`] = 0.01 (the default, for a network's predictions): a 2 mm, 0.7° correction costs 0.003 of IoU,
+//!   a 20 mm one 0.16, so a target that pins the pose down wins over the prior and one that does not (a tool barely
+//!   in view, a network that misses half of it, another video's masks) cannot drag the base away;
+//! - [`PRIOR_WEIGHT_GROUND_TRUTH`] = 0.001 (for exact masks such as a green-screen take): ten times weaker, so the
+//!   directions the silhouettes hardly see (a turn about a shaft's own axis, joint 2 against a base rotation) are
+//!   still pulled to the truth. Chosen on two development datasets (synthetic seeds 1 and 2, never the evaluated
+//!   seed 0) as the weight that recovers the true base best with [`Dof::BaseJoints`] (`docs/calibration_prior.sh`,
+//!   table in `docs/calibration-prior.md`). It is not the default for predictions because it lets a wrong target
+//!   through: on the CLI tests' small dataset (3 videos × 8 frames, seed 5, 160 px wide) another video's masks are
+//!   matched by an 18 mm, 2.5° correction at a median IoU of 0.53, above the refusal threshold, where the default
+//!   weight ends at 0.48 and the correction is refused.
+//!
+//! Each frame counts at most 1, so a frame the target gets wrong (smoke hiding the tool, a false detection) pulls with bounded force; frames far below the
 //! median are down-weighted further at every level (`w = 1 / (1 + ((median − IoU) / s)²)`, `s` = 1.4826 · MAD,
 //! at least 0.05).
 //!
@@ -53,6 +63,13 @@ use crate::correction::{ArmCorrection, Correction};
 use crate::error::{CalibrationError, Result};
 use crate::optimise::{nelder_mead, SearchSettings};
 use crate::target::Target;
+
+/// The prior's default weight, for targets that may be wrong (a network's predictions): see the module docs.
+pub const PRIOR_WEIGHT: f64 = 0.01;
+
+/// The prior's weight for exact targets (ground truth, a green-screen take), chosen on development data: see the
+/// module docs.
+pub const PRIOR_WEIGHT_GROUND_TRUTH: f64 = 0.001;
 
 /// Which parameters are fitted per arm.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -126,7 +143,7 @@ pub struct CalibrationOptions {
 
 impl Default for CalibrationOptions {
     /// Base only, 3 starts, seed 0, within 25 mm and 10° (dVRK registrations are good to 5–10 mm), kept from a median
-    /// IoU of 0.5, levels 8, 4, 2, 1, 0 px, 400 evaluations per search, a prior of weight 0.01 at 5 mm and 2°
+    /// IoU of 0.5, levels 8, 4, 2, 1, 0 px, 400 evaluations per search, a prior of weight [`PRIOR_WEIGHT`] at 5 mm and 2°
     /// (joint 2: 1°, insertion: 2 mm).
     fn default() -> Self {
         Self {
@@ -138,7 +155,7 @@ impl Default for CalibrationOptions {
             min_iou: 0.5,
             blur_levels_px: vec![8.0, 4.0, 2.0, 1.0, 0.0],
             max_evaluations: 400,
-            prior_weight: 0.01,
+            prior_weight: PRIOR_WEIGHT,
             prior_translation_mm: 5.0,
             prior_rotation_deg: 2.0,
         }

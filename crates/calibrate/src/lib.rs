@@ -34,6 +34,7 @@ pub mod video;
 
 pub use calibrator::{
     median, median_iou, Calibration, CalibrationOptions, Calibrator, Dof, WorkerRenderer,
+    PRIOR_WEIGHT, PRIOR_WEIGHT_GROUND_TRUTH,
 };
 pub use correction::{ArmCorrection, Correction, VideoCorrections};
 pub use error::{CalibrationError, Result};

@@ -17,7 +17,10 @@ use kinseg_render::{
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::calibrator::{median_iou, Calibration, CalibrationOptions, Calibrator};
+use crate::calibrator::{
+    median_iou, Calibration, CalibrationOptions, Calibrator, PRIOR_WEIGHT,
+    PRIOR_WEIGHT_GROUND_TRUTH,
+};
 use crate::error::{CalibrationError, Result};
 use crate::target::{PixelRect, Region, Target};
 
@@ -32,6 +35,15 @@ pub enum TargetSource {
 }
 
 impl TargetSource {
+    /// The prior's weight for this kind of target: [`PRIOR_WEIGHT_GROUND_TRUTH`] for the ground truth (exact
+    /// masks), [`PRIOR_WEIGHT`] for predictions (which can be wrong).
+    pub fn default_prior_weight(&self) -> f64 {
+        match self {
+            Self::GroundTruth => PRIOR_WEIGHT_GROUND_TRUTH,
+            Self::Predictions(_) => PRIOR_WEIGHT,
+        }
+    }
+
     /// `video`'s target masks in frame order, and the region of the frame that counts (x, y, width, height).
     pub fn load(&self, video: &Video) -> Result<(Vec<GrayImage>, PixelRect)> {
         let (w, h) = video.frame_size;
