@@ -108,6 +108,8 @@ class Rig:
     @property
     def arms(self) -> List[str]: ...
     def mount_frame(self, arm: str) -> Literal["world", "camera"]: ...
+    def joint_offsets(self, arm: str) -> Tuple[float, float, float, float, float, float]:
+        """``arm``'s joint-zero offsets (joints 1–6, dVRK order), added to the recorded joints before FK."""
     def base_in_camera(self, arm: str, ecm_q: Optional[_ArrayLike] = None, *, opencv: bool = True) -> _F64Array:
         """``arm``'s base pose in the (OpenCV or dVRK) camera frame, ``(4, 4)``."""
     def with_base_offset(self, arm: str, translation_m: _ArrayLike, rotation: Optional[_ArrayLike] = None) -> Rig:

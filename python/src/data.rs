@@ -71,7 +71,8 @@ pub fn open_dataset<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, 
 
 /// Writes the synthetic dVRK dataset, as ``kinseg synth`` (the same files, byte for byte): tissue frames,
 /// green-screen ground truth, the recorded kinematics (true values + a per-video hand-eye error, joint-zero
-/// bias and encoder noise), simulated masks, ``rig.toml``, ``camera.toml``, ``meta.csv`` and ``manifest.toml``.
+/// bias and encoder noise), simulated masks, ``rig.toml``, ``camera.toml``, ``meta.csv`` and ``manifest.toml``; and
+/// per video ``rig_true.toml``, the true rig (hand-eye error and joint-zero bias undone), for evaluation only.
 ///
 /// Args:
 ///     out: output folder (created).

@@ -281,6 +281,14 @@ impl PyRig {
         })
     }
 
+    /// ``arm``'s joint-zero offsets, added to the recorded joints 1–6 before forward kinematics (dVRK order: rad,
+    /// rad, m, rad, rad, rad; zeros unless the rig file sets ``joint_offsets``, e.g. ``kinseg calibrate --dof
+    /// base+joints``).
+    fn joint_offsets(&self, arm: &str) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
+        let o = self.mount(arm)?.joint_offsets;
+        Ok((o[0], o[1], o[2], o[3], o[4], o[5]))
+    }
+
     /// ``arm``'s base pose in the camera frame at ECM joints ``ecm_q`` (default: the rig's own), as a
     /// ``(4, 4)`` float64 array. ``opencv=True`` (default): the OpenCV camera frame (x right, y down, z forward)
     /// that rendering uses; ``False``: the dVRK camera frame (X left, Y up, Z forward).
@@ -394,7 +402,7 @@ impl PyRig {
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.get();
-        let arms: Vec<(String, &'static str, PoseState)> = me
+        let arms: Vec<(String, &'static str, PoseState, [f64; 6])> = me
             .inner
             .arms
             .iter()
@@ -406,6 +414,7 @@ impl PyRig {
                         MountFrame::Camera => "camera",
                     },
                     pose_state(&m.pose),
+                    m.joint_offsets,
                 )
             })
             .collect();
@@ -430,14 +439,14 @@ impl PyRig {
             String,
             [f64; 4],
             PoseState,
-            Vec<(String, String, PoseState)>,
+            Vec<(String, String, PoseState, [f64; 6])>,
         ),
     ) -> PyResult<Self> {
         let (scope, ecm_q, ecm_base, arms) = state;
         let mut inner = Rig::empty(parse_scope(&scope)?);
         inner.ecm_q = ecm_q;
         inner.ecm_base_in_world = pose_from_state(ecm_base)?;
-        for (name, frame, pose) in arms {
+        for (name, frame, pose, joint_offsets) in arms {
             let frame = match frame.as_str() {
                 "world" => MountFrame::World,
                 "camera" => MountFrame::Camera,
@@ -447,10 +456,9 @@ impl PyRig {
                     )))
                 }
             };
-            inner.arms.insert(
-                name,
-                kinseg_kinematics::Mount::new(frame, pose_from_state(pose)?),
-            );
+            let mut mount = kinseg_kinematics::Mount::new(frame, pose_from_state(pose)?);
+            mount.joint_offsets = joint_offsets;
+            inner.arms.insert(name, mount);
         }
         Ok(Self { inner })
     }

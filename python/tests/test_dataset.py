@@ -117,6 +117,15 @@ def test_pickled_rig_and_camera_are_exact():
     rig = kinseg.Rig().with_base_offset("PSM1", [1e-3, -2e-3, 0.5e-3])
     cam = kinseg.Camera.from_intrinsics(500.5, 501.25, 160.1, 128.2, 320, 256, distortion=(-0.1, 0.02, 0.001, 0, 0), baseline_m=0.0055)
     assert pickle.loads(pickle.dumps(rig)) == rig
+    # Joint-zero offsets (a `kinseg calibrate --dof base+joints` rig) survive pickling.
+    text = rig.to_toml().replace('[arms.PSM2]\n', '[arms.PSM2]\njoint_offsets = [0.001, -0.002, 0.0005, 0, 0, 0.003]\n')
+    offset = kinseg.Rig.from_toml_str(text)
+    assert offset.joint_offsets("PSM2") == (0.001, -0.002, 0.0005, 0.0, 0.0, 0.003)
+    assert offset.joint_offsets("PSM1") == (0.0,) * 6
+    assert offset != rig
+    again = pickle.loads(pickle.dumps(offset))
+    assert again == offset
+    assert again.joint_offsets("PSM2") == offset.joint_offsets("PSM2")
     assert pickle.loads(pickle.dumps(cam)) == cam
     assert pickle.loads(pickle.dumps(kinseg.Camera())) == kinseg.Camera()
 
