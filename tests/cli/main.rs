@@ -7,6 +7,7 @@ mod common;
 
 mod bags;
 mod battery;
+mod bench;
 mod calibrate;
 mod compare;
 mod endovis;

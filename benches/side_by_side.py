@@ -1,0 +1,135 @@
+"""kinseg against PyTorch on the CPU, interleaved on the same machine (issue 17's comparison).
+
+    cargo build --release
+    python3 benches/side_by_side.py [--rounds 2] [--runs 5] [--threads 2] [--kinseg target/release/kinseg]
+
+For every network (ternausnet11, rasnet, dual) at two settings, width 1.0 at 256×320 with batch 2 and the CPU preset
+of the README command (width 0.125, 128×160, batch 4), it runs `kinseg bench --train` and
+`crates/model/benches/pytorch_bench.py --train` (same architectures, same protocol: random input, 1 untimed then
+`--runs` timed repetitions, median; forward in eval mode, a training step = train-mode forward, loss, backward,
+Adam), alternating kinseg, PyTorch, kinseg, PyTorch over `--rounds` rounds, each run a fresh process. Per side it
+keeps the best median over the rounds and the largest peak resident memory (the process's `ru_maxrss`: weights,
+activations, gradients and optimiser state of the training step, plus the runtime). Prints one Markdown table:
+times in ms and the ratios kinseg / PyTorch (below 1: kinseg faster), then the machine and the date.
+
+Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (default 2, the CI machine's cores),
+kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
+
+# Past runs
+2026-12-21, the quiet 2-core AMD EPYC development machine (torch reports AVX-512), PyTorch 2.16.0 (the PyPI wheel, 2
+threads), kinseg at commit 86dd1b8 plus `bench --infer`, 2 rounds × (1 + 5) repetitions, best median per side (the
+two rounds differed by up to 30 % on single cells, so read ratios near 1 as ties). PyTorch's peak memory includes the
+pages of its libraries it touches (about 0.85 GiB at the small setting).
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 1030.8 | 893.1 | 1.15 | 3522.1 | 2764.3 | 1.27 | 980 | 2194 |
+| width 1.0, 256×320, batch 2 | rasnet | 360.2 | 477.5 | 0.75 | 1935.2 | 1372.2 | 1.41 | 1372 | 2217 |
+| width 1.0, 256×320, batch 2 | dual | 992.0 | 1033.0 | 0.96 | 5639.3 | 3409.6 | 1.65 | 2481 | 3392 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 27.0 | 31.7 | 0.85 | 100.2 | 77.4 | 1.30 | 76 | 925 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 18.9 | 31.5 | 0.60 | 92.6 | 83.9 | 1.10 | 85 | 918 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 31.9 | 26.2 | 1.22 | 146.5 | 101.2 | 1.45 | 110 | 951 |
+"""
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+PYTORCH_BENCH = os.path.join(ROOT, "crates", "model", "benches", "pytorch_bench.py")
+MODELS = ["ternausnet11", "rasnet", "dual"]
+SETTINGS = [
+    {"name": "width 1.0, 256×320, batch 2", "width": "1.0", "size": "256x320", "batch": "2"},
+    {"name": "CPU preset: width 0.125, 128×160, batch 4", "width": "0.125", "size": "128x160", "batch": "4"},
+]
+
+
+def run_measured(cmd):
+    """Runs `cmd`; returns (its last JSON line, peak resident memory in MiB)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Read both pipes to the end before reaping, so that the child never blocks on a full pipe.
+    out = proc.stdout.read()
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(cmd)}: exit {proc.returncode}\n{err}")
+    lines = [l for l in out.splitlines() if l.startswith("{")]
+    if not lines:
+        sys.exit(f"{' '.join(cmd)}: no JSON line in its output\n{out}\n{err}")
+    return json.loads(lines[-1]), usage.ru_maxrss / 1024.0
+
+
+def cpu_name():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--kinseg", default=os.path.join(ROOT, "target", "release", "kinseg"))
+    ap.add_argument("--models", default=",".join(MODELS))
+    a = ap.parse_args()
+    if a.rounds < 1 or a.runs < 1:
+        sys.exit("--rounds and --runs must be at least 1")
+    if not os.access(a.kinseg, os.X_OK):
+        sys.exit(f"{a.kinseg}: not an executable (cargo build --release first, or --kinseg PATH)")
+    models = a.models.split(",")
+    for m in models:
+        if m not in MODELS:
+            sys.exit(f"--models: unknown network {m!r} (expected {', '.join(MODELS)})")
+    best = {}  # (setting, model, side) -> {"fwd": ms, "train": ms, "rss": MiB}
+    for r in range(a.rounds):
+        for s in SETTINGS:
+            for m in models:
+                common = ["--model", m, "--width", s["width"], "--size", s["size"], "--batch", s["batch"],
+                          "--train", "--runs", str(a.runs), "--warmup", "1"]
+                sides = {
+                    "kinseg": [a.kinseg, "bench"] + common,
+                    "pytorch": [sys.executable, PYTORCH_BENCH] + common + ["--threads", str(a.threads)],
+                }
+                for side, cmd in sides.items():
+                    res, rss = run_measured(cmd)
+                    key = (s["name"], m, side)
+                    b = best.setdefault(key, {"fwd": float("inf"), "train": float("inf"), "rss": 0.0})
+                    b["fwd"] = min(b["fwd"], res["forward_ms_median"])
+                    b["train"] = min(b["train"], res["train_step_ms_median"])
+                    b["rss"] = max(b["rss"], rss)
+                    print(f"round {r + 1}/{a.rounds}: {m}, {s['name']}, {side}: forward {res['forward_ms_median']:.1f} ms,"
+                          f" train step {res['train_step_ms_median']:.1f} ms, peak {rss:.0f} MiB", file=sys.stderr)
+    try:
+        import torch
+
+        torch_version = torch.__version__
+    except ImportError:
+        torch_version = "?"
+    print("| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio |"
+          " kinseg peak MiB | PyTorch peak MiB |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for s in SETTINGS:
+        for m in models:
+            k, p = best[(s["name"], m, "kinseg")], best[(s["name"], m, "pytorch")]
+            print(f"| {s['name']} | {m} | {k['fwd']:.1f} | {p['fwd']:.1f} | {k['fwd'] / p['fwd']:.2f} |"
+                  f" {k['train']:.1f} | {p['train']:.1f} | {k['train'] / p['train']:.2f} |"
+                  f" {k['rss']:.0f} | {p['rss']:.0f} |")
+    print()
+    print(f"{cpu_name()}, {os.cpu_count()} cores; PyTorch {torch_version} ({a.threads} threads); "
+          f"{a.rounds} rounds × (1 + {a.runs}) repetitions, best median per side; "
+          f"{datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}")
+
+
+if __name__ == "__main__":
+    main()
