@@ -172,6 +172,12 @@ fn fitting_the_ground_truth_raises_every_video_and_render_draws_the_corrected_ri
         )
         .unwrap();
         assert_eq!(json["calibration"]["accepted"], true);
+        // The ground truth's prior weight, recorded with the other settings.
+        assert_eq!(
+            json["options"]["prior_weight"],
+            kinseg_calibrate::PRIOR_WEIGHT_GROUND_TRUTH
+        );
+        assert_eq!(json["options"]["dof"], "base");
         let rendered = dir.path().join(format!("render_{video}"));
         render_with_rig(&v, &rig_path, &rendered);
         let (mut ious_after, mut ious_before) = (Vec::new(), Vec::new());
@@ -297,6 +303,11 @@ fn targets_no_base_error_explains_are_refused_and_leave_the_rig_uncorrected() {
                 &std::fs::read_to_string(cal.join(video).join("calibration.json")).unwrap(),
             )
             .unwrap();
+            // Predictions (a folder of masks): the stronger prior.
+            assert_eq!(
+                json["options"]["prior_weight"],
+                kinseg_calibrate::PRIOR_WEIGHT
+            );
             let arms = json["calibration"]["fitted"]["arms"].as_object().unwrap();
             for (arm, c) in arms {
                 let norm = |key: &str| {

@@ -115,7 +115,7 @@ impl std::str::FromStr for Dof {
 }
 
 /// Settings of a calibration.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CalibrationOptions {
     /// What is fitted.
     pub dof: Dof,

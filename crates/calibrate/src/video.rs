@@ -105,6 +105,8 @@ pub struct VideoCalibration {
     pub video: String,
     /// The arms fitted.
     pub arms: Vec<String>,
+    /// The settings of the fit (the prior's weight among them: its default depends on the target).
+    pub options: CalibrationOptions,
     /// The fit (working resolution).
     pub calibration: Calibration,
     /// The corrected rig (the source's rig with the correction; uncorrected when refused).
@@ -234,6 +236,7 @@ impl VideoCalibrator {
         Ok(VideoCalibration {
             video: video.name.clone(),
             arms,
+            options: self.options.clone(),
             calibration,
             rig: corrected,
             rig_before: rig,
