@@ -6,117 +6,18 @@ use std::time::Duration;
 
 use candle_core::{DType, Device, Tensor, Var};
 use criterion::{criterion_group, criterion_main, Criterion};
-use kinseg_model::layers::{batch_norm, conv2d, conv_transpose2d, max_pool2x2, Conv};
+use kinseg_model::layers::{batch_norm, max_pool2x2, Conv};
 use kinseg_model::ops::conv::{ConvGeom, Job, Kernel};
+
+#[path = "common/shapes.rs"]
+mod shapes;
+use shapes::CASES;
 
 fn randn(shape: &[usize]) -> Tensor {
     Tensor::randn(0f32, 1.0, shape, &Device::Cpu).expect("randn")
 }
 
-struct Case {
-    name: &'static str,
-    transposed: bool,
-    cin: usize,
-    cout: usize,
-    k: usize,
-    stride: usize,
-    pad: usize,
-    hw: (usize, usize),
-}
-
-const CASES: &[Case] = &[
-    // VGG / TernausNet decoder 3×3 at 128×160 (SPEC §7's reference conv).
-    Case {
-        name: "conv3x3_64to64_128x160",
-        transposed: false,
-        cin: 64,
-        cout: 64,
-        k: 3,
-        stride: 1,
-        pad: 1,
-        hw: (128, 160),
-    },
-    // TernausNet conv3b-like 3×3 256→256 at 64×80.
-    Case {
-        name: "conv3x3_256to256_64x80",
-        transposed: false,
-        cin: 256,
-        cout: 256,
-        k: 3,
-        stride: 1,
-        pad: 1,
-        hw: (64, 80),
-    },
-    // ResNet bottleneck 1×1 256→64 at 64×80.
-    Case {
-        name: "conv1x1_256to64_64x80",
-        transposed: false,
-        cin: 256,
-        cout: 64,
-        k: 1,
-        stride: 1,
-        pad: 0,
-        hw: (64, 80),
-    },
-    // ResNet stem 7×7/2 3→64 at 256×320.
-    Case {
-        name: "conv7x7s2_3to64_256x320",
-        transposed: false,
-        cin: 3,
-        cout: 64,
-        k: 7,
-        stride: 2,
-        pad: 3,
-        hw: (256, 320),
-    },
-    // ResNet layer2 entry 3×3/2 128→128 at 64×80.
-    Case {
-        name: "conv3x3s2_128to128_64x80",
-        transposed: false,
-        cin: 128,
-        cout: 128,
-        k: 3,
-        stride: 2,
-        pad: 1,
-        hw: (64, 80),
-    },
-    // TernausNet dec2 ConvT k4 s2 p1 128→32 from 128×160.
-    Case {
-        name: "convT4s2_128to32_128x160",
-        transposed: true,
-        cin: 128,
-        cout: 32,
-        k: 4,
-        stride: 2,
-        pad: 1,
-        hw: (128, 160),
-    },
-    // RASNet head ConvT k3 s2 256→32 from 128×160.
-    Case {
-        name: "convT3s2_256to32_128x160",
-        transposed: true,
-        cin: 256,
-        cout: 32,
-        k: 3,
-        stride: 2,
-        pad: 0,
-        hw: (128, 160),
-    },
-];
-
-fn layer(c: &Case) -> (Conv, Vec<Var>) {
-    let vm = candle_nn::VarMap::new();
-    let vb = candle_nn::VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
-    let l = if c.transposed {
-        conv_transpose2d(c.cin, c.cout, c.k, c.stride, c.pad, vb.pp("l"))
-    } else {
-        conv2d(c.cin, c.cout, c.k, c.stride, c.pad, true, vb.pp("l"))
-    }
-    .expect("layer");
-    (l, vm.all_vars())
-}
-
-fn candle_forward(c: &Case, l: &Conv, x: &Tensor) -> Tensor {
+fn candle_forward(c: &shapes::Case, l: &Conv, x: &Tensor) -> Tensor {
     let y = if c.transposed {
         x.conv_transpose2d(l.weight(), c.pad, 0, c.stride, 1)
     } else {
@@ -138,7 +39,7 @@ fn convs(cr: &mut Criterion) {
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_secs(2));
     for c in CASES {
-        let (l, _vars) = layer(c);
+        let (l, _vars) = c.layer();
         let x = Var::from_tensor(&randn(&[2, c.cin, c.hw.0, c.hw.1])).expect("var");
         let y = candle_core::Module::forward(&l, x.as_tensor()).expect("forward");
         let dy = randn(y.dims());
