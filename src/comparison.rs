@@ -686,13 +686,9 @@ impl Comparison {
             t
         };
         // The sim-mask methods are lent to the calibrated runs and given back in their order, also on error.
-        let names: Vec<String> = exp.methods.iter().map(|m| m.name().to_string()).collect();
-        let (sim_methods, without): (Vec<Box<dyn Segmenter>>, Vec<_>) =
-            std::mem::take(&mut exp.methods)
-                .into_iter()
-                .partition(|m| m.needs_sim_mask());
+        let (sim_methods, loan) = exp.lend_sim_methods();
         if sim_methods.is_empty() {
-            exp.methods = without;
+            loan.give_back(exp, sim_methods);
             return Err(ComparisonError::Invalid(
                 "--calibrate corrects the simulated masks: add sim-only or dual to the methods"
                     .into(),
@@ -755,15 +751,7 @@ impl Comparison {
             }
             Ok(())
         })();
-        let mut back = std::mem::take(&mut sub.methods);
-        back.extend(without);
-        back.sort_by_key(|m| {
-            names
-                .iter()
-                .position(|n| n == m.name())
-                .unwrap_or(usize::MAX)
-        });
-        exp.methods = back;
+        loan.give_back(exp, std::mem::take(&mut sub.methods));
         result?;
         if let Some(study) = noise {
             let at: Vec<(f64, &Report)> = study

@@ -357,7 +357,39 @@ struct Scores {
     values: Vec<Vec<Vec<f64>>>,
 }
 
+/// The methods an [`Experiment`] keeps while its sim-mask methods are lent to another run
+/// ([`Experiment::lend_sim_methods`]), and their order, to give every method back in place.
+pub(crate) struct MethodLoan {
+    order: Vec<String>,
+    kept: Vec<Box<dyn Segmenter>>,
+}
+
+impl MethodLoan {
+    /// Puts `lent` and the kept methods back into `exp`, in the order they had before the loan.
+    pub(crate) fn give_back(self, exp: &mut Experiment, lent: Vec<Box<dyn Segmenter>>) {
+        let mut back = lent;
+        back.extend(self.kept);
+        back.sort_by_key(|m| {
+            self.order
+                .iter()
+                .position(|n| n == m.name())
+                .unwrap_or(usize::MAX)
+        });
+        exp.methods = back;
+    }
+}
+
 impl Experiment {
+    /// Takes the methods that need simulated masks out of the experiment, to run them on other masks; the
+    /// [`MethodLoan`] gives them (and the others, which wait in it) back in their order.
+    pub(crate) fn lend_sim_methods(&mut self) -> (Vec<Box<dyn Segmenter>>, MethodLoan) {
+        let order = self.methods.iter().map(|m| m.name().to_string()).collect();
+        let (lent, kept) = std::mem::take(&mut self.methods)
+            .into_iter()
+            .partition(|m| m.needs_sim_mask());
+        (lent, MethodLoan { order, kept })
+    }
+
     /// The conditions this experiment runs.
     pub fn conditions(&self) -> Vec<Condition> {
         let mut c = vec![Condition::Clean];

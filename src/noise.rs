@@ -154,9 +154,7 @@ impl NoiseStudy {
             .ok_or_else(|| {
                 ExperimentError::Invalid(format!("the experiment has no metric {metric:?}"))
             })?;
-        let all = std::mem::take(&mut exp.methods);
-        let (with_sim, without): (Vec<_>, Vec<_>) =
-            all.into_iter().partition(|m| m.needs_sim_mask());
+        let (with_sim, loan) = exp.lend_sim_methods();
         let sim_names: Vec<String> = with_sim.iter().map(|m| m.name().to_string()).collect();
         let names: Vec<String> = iou.method_names().iter().map(|s| s.to_string()).collect();
         let mut sub = Experiment {
@@ -204,16 +202,7 @@ impl NoiseStudy {
             }
             Ok(())
         })();
-        // Give the methods back in their order.
-        let mut back = std::mem::take(&mut sub.methods);
-        back.extend(without);
-        back.sort_by_key(|m| {
-            names
-                .iter()
-                .position(|n| n == m.name())
-                .unwrap_or(usize::MAX)
-        });
-        exp.methods = back;
+        loan.give_back(exp, std::mem::take(&mut sub.methods));
         if let Some(m) = sub.metrics.pop() {
             exp.metrics.insert(metric_at, m);
         }

@@ -21,6 +21,7 @@ use kinseg::predict_at_ground_truth;
 use kinseg_data::{
     generate, read_rgb, Dataset, RenderedSimulation, SimMaskSource, SynthConfig, SynthJob,
 };
+use kinseg_metrics::stats::median;
 use kinseg_model::bench::{bench, BenchConfig};
 use kinseg_model::layers::Width;
 use kinseg_model::net::Network;
@@ -124,16 +125,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
-
 /// A sim-mask network's latency per frame from joint values to a probability map at the frame's size (see the
 /// module docs): medians of the render, the network (preprocessing, forward, map back) and their sum.
 fn end_to_end(
@@ -185,7 +176,7 @@ fn end_to_end(
             total_ms.push((t2 - t0).as_secs_f64() * 1e3);
         }
     }
-    let total = median(total_ms);
+    let total = median(&total_ms)?;
     Ok(json!({
         "model": model.as_str(),
         "width": width,
@@ -193,8 +184,8 @@ fn end_to_end(
         "batch": 1,
         "end_to_end": true,
         "frame_size": format!("{}x{}", frame_size.0, frame_size.1),
-        "render_ms_median": median(render_ms),
-        "network_ms_median": median(network_ms),
+        "render_ms_median": median(&render_ms)?,
+        "network_ms_median": median(&network_ms)?,
         "total_ms_median": total,
         "frames_per_s": 1e3 / total,
     }))
