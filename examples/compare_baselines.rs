@@ -69,6 +69,7 @@ fn run_experiment(
         reference: Some("dual".into()),
         overlays: false,
         only: None,
+        oracle: None,
     };
     let outcome = experiment.run(data, test, sims, &|_| {})?;
     for report in &outcome.reports {
@@ -172,7 +173,7 @@ fn main() -> anyhow::Result<()> {
         let (net, _) = kinseg_model::load_checkpoint(&summary.best, Some(kind))?;
         segmenters.push(Box::new(net));
     }
-    segmenters.push(Box::new(SimOnly));
+    segmenters.push(Box::new(SimOnly::native()));
 
     // Metric: IoU and Dice, by name.
     let metrics = metrics_by_name(&["iou", "dice"])?;

@@ -68,13 +68,15 @@ pub fn predict_targets(
                 .map(|r| read_rgb(&r.frame))
                 .collect::<std::result::Result<_, _>>()?;
             let size = clean[0].dimensions();
-            clean_preds.extend(predict_at_ground_truth(seg, &clean, None, size)?);
+            clean_preds.extend(predict_at_ground_truth(
+                seg, &clean, None, size, video.crop,
+            )?);
             if let Some(s) = smoke {
                 let mut f = clean;
                 for (img, rec) in f.iter_mut().zip(chunk) {
                     add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)?;
                 }
-                smoke_preds.extend(predict_at_ground_truth(seg, &f, None, size)?);
+                smoke_preds.extend(predict_at_ground_truth(seg, &f, None, size, video.crop)?);
             }
             progress(chunk.len() as u64);
         }
@@ -105,7 +107,7 @@ pub fn calibrate_videos(
                 ExperimentError::Invalid(format!("internal: no targets of {}", video.name))
             })?;
         let cal = calibrator
-            .calibrate(sim, video, t, prediction_region(video.frame_size))
+            .calibrate(sim, video, t, prediction_region(video))
             .map_err(|e| {
                 ExperimentError::Invalid(format!("calibrating video {}: {e}", video.name))
             })?;

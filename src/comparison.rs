@@ -20,14 +20,15 @@ use kinseg_metrics::{
     Threshold,
 };
 use kinseg_model::{
-    load_checkpoint, load_split, LossKind, ModelError, ModelKind, Segmenter, SimOnly, TrainConfig,
-    TrainEvent,
+    load_checkpoint, load_split_with_variants, LossKind, ModelError, ModelKind, Segmenter, SimOnly,
+    TrainConfig, TrainEvent,
 };
 use serde_json::json;
 
 use crate::calibration::{add_methods, calibrated_reports, predict_targets, CalibrationRecord};
 use crate::experiment::{Experiment, ExperimentError, Outcome, SmokeSpec, StageProgress};
 use crate::noise::{noise_simulation, NoiseStudy};
+use crate::reliance::MaskReliance;
 use crate::verdict::VerdictSpec;
 
 /// What can go wrong in a comparison.
@@ -130,13 +131,23 @@ pub struct CompareSettings {
     pub batch: usize,
     /// Training time limit per network, minutes.
     pub max_minutes: Option<f64>,
-    /// Seed of the synthetic data, the initial weights, the data order, the smoke and the noise study.
+    /// Seed of the synthetic data, the smoke and the noise study's directions (what every training seed is
+    /// tested on).
     pub seed: u64,
+    /// Seed of the training: the initial weights, the data order, the recipe's draws (`--seeds` runs several).
+    pub train_seed: u64,
     /// Smoke intensity in [0, 1].
     pub smoke_alpha: f64,
     /// Probability threshold of the masks (SPEC §5: 0.3).
     pub threshold: f64,
+    /// Train the networks with the recipe ([`kinseg_data::Recipe::DEFAULT`]: corrupted frames, masks rendered
+    /// from perturbed kinematics ([`MASK_VARIANTS`] per frame), dilated, eroded or dropped; model selection on
+    /// clean and corrupted validation frames); `false`: flips only, as the paper.
+    pub recipe: bool,
 }
+
+/// Masks rendered again from perturbed kinematics per training and validation frame, with the recipe.
+pub const MASK_VARIANTS: u32 = 4;
 
 /// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
 pub const QUICK: CompareSettings = CompareSettings {
@@ -150,8 +161,10 @@ pub const QUICK: CompareSettings = CompareSettings {
     batch: 2,
     max_minutes: None,
     seed: 0,
+    train_seed: 0,
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
+    recipe: true,
 };
 
 /// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
@@ -169,8 +182,10 @@ pub const CPU: CompareSettings = CompareSettings {
     batch: 4,
     max_minutes: Some(5.0),
     seed: 0,
+    train_seed: 0,
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
+    recipe: true,
 };
 
 /// The paper's scale (for GPU users): 14 videos × 300 frames, width 1.0, 256×320, 50 epochs.
@@ -185,8 +200,10 @@ pub const PAPER: CompareSettings = CompareSettings {
     batch: 4,
     max_minutes: None,
     seed: 0,
+    train_seed: 0,
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
+    recipe: true,
 };
 
 impl Default for CompareSettings {
@@ -317,6 +334,8 @@ pub struct ComparisonOutcome {
     pub tables: Vec<Table>,
     /// The kinematic-noise study, when asked for.
     pub noise: Option<NoiseStudy>,
+    /// The mask-reliance rows of every sim-mask method (zeroed and shuffled masks), when one was tested.
+    pub reliance: Option<MaskReliance>,
     /// The test-time calibrations (`--calibrate`): which network's predictions, and one record per video,
     /// condition and noise level.
     pub calibration: Option<(String, Vec<CalibrationRecord>)>,
@@ -490,20 +509,12 @@ impl Comparison {
         if !nets.is_empty() {
             let t = Instant::now();
             let (h, w) = (s.height_px as u32, s.width_px as u32);
-            let train = load_split(
-                ds,
-                Split::Train,
-                h,
-                w,
-                nets.iter().any(|k| k.needs_sim_mask()),
-            )?;
-            let val = load_split(
-                ds,
-                Split::Val,
-                h,
-                w,
-                nets.iter().any(|k| k.needs_sim_mask()),
-            )?;
+            let need_sim = nets.iter().any(|k| k.needs_sim_mask());
+            let variants = if s.recipe { MASK_VARIANTS } else { 0 };
+            let split =
+                |sp| load_split_with_variants(ds, sp, h, w, need_sim, variants, s.train_seed);
+            let train = split(Split::Train)?;
+            let val = split(Split::Val)?;
             if train.is_empty() || val.is_empty() {
                 return Err(ComparisonError::Invalid(format!(
                     "{}: need training and validation frames ({} and {})",
@@ -549,6 +560,7 @@ impl Comparison {
             reference: Some(self.verdict.reference.clone()),
             overlays: true,
             only: None,
+            oracle: Some((s.height_px as u32, s.width_px as u32)),
         };
         for m in &self.methods {
             exp.methods.push(match m {
@@ -564,7 +576,9 @@ impl Comparison {
                         net.with_input_size(meta.input_height as u32, meta.input_width as u32)?,
                     ) as Box<dyn Segmenter>
                 }
-                MethodChoice::SimOnly => Box::new(SimOnly),
+                MethodChoice::SimOnly => {
+                    Box::new(SimOnly::at(s.height_px as u32, s.width_px as u32))
+                }
             });
         }
         let t = Instant::now();
@@ -600,6 +614,17 @@ impl Comparison {
             None => None,
         };
 
+        // Mask reliance: the sim-mask networks with zeroed and with shuffled masks (sim-only's answer is known).
+        let reliance = if exp.methods.iter().any(|m| m.needs_sim_mask()) {
+            let t = Instant::now();
+            let r =
+                MaskReliance::run(&mut exp, "iou", &outcome.reports, data_dir, &test, progress)?;
+            timings.record("mask reliance", t);
+            Some(r)
+        } else {
+            None
+        };
+
         let mut outcome = outcome;
         let mut noise = noise;
         let calibration = if self.calibrate {
@@ -632,6 +657,7 @@ impl Comparison {
             outcome,
             tables,
             noise,
+            reliance,
             calibration,
             timings,
         })
@@ -703,6 +729,7 @@ impl Comparison {
             reference: None,
             overlays: false,
             only: None,
+            oracle: None,
         };
         let calibrator = VideoCalibrator {
             options: CalibrationOptions {
@@ -789,7 +816,8 @@ impl Comparison {
             flips: true,
             max_minutes: s.max_minutes,
             threshold: s.threshold,
-            seed: s.seed,
+            seed: s.train_seed,
+            recipe: s.recipe.then_some(kinseg_data::Recipe::DEFAULT),
         };
         let dir = model_dir(&self.out_dir, kind);
         let resume = self.resume && kinseg_model::train::last_path(&dir).is_file();

@@ -12,15 +12,15 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use image::{imageops, GrayImage, Luma, Rgb, RgbImage};
+use image::{imageops, GrayImage, Luma, RgbImage};
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_rgb, DataError, Preprocess, SimMaskSource, Video,
+    add_smoke, frame_seed, load_ground_truth, read_rgb, Crop, DataError, Preprocess, SimMaskSource,
+    Video,
 };
 use kinseg_metrics::{
-    overlay, score_all, FrameInfo, Metric, MetricsError, OverlayLayer, OverlayOptions, Report,
-    Threshold,
+    overlay_grid, score_all, FrameInfo, GridOptions, Metric, MetricsError, Report, Threshold,
 };
-use kinseg_model::{ModelError, Segmenter};
+use kinseg_model::{ModelError, Segmenter, SimOnly};
 
 /// What can go wrong in an experiment.
 #[derive(Debug, thiserror::Error)]
@@ -53,7 +53,8 @@ pub type Result<T> = std::result::Result<T, ExperimentError>;
 pub enum InputSize {
     /// The frame as recorded (the sim-only baseline: its mask is already at the ground truth's resolution).
     Native,
-    /// Cropped (the dataset's crop for the frame size) and resized to `height × width` (networks).
+    /// Cropped (the video's crop, [`Video::crop`]) and resized to `height × width` (networks, and the
+    /// sim-only baseline at the networks' size).
     Resized {
         /// Rows.
         height: u32,
@@ -133,7 +134,16 @@ pub struct Experiment {
     pub overlays: bool,
     /// Run only this condition (`None`: the clean one and, with `smoke`, the smoky one).
     pub only: Option<Condition>,
+    /// Add the [`ORACLE`] row: the ground truth itself sent through the networks' path at this input size
+    /// (H×W: nearest down into the crop, bilinear back, 8 bits, the threshold), the protocol's ceiling.
+    pub oracle: Option<(u32, u32)>,
 }
+
+/// A source of simulated masks made on demand (one run of [`Experiment::rerun_sim_methods`]).
+pub type SimSourceFn<'a> = dyn Fn() -> Result<Box<dyn SimMaskSource>> + 'a;
+
+/// The name of the oracle row ([`Experiment::oracle`]).
+pub const ORACLE: &str = "oracle";
 
 impl std::fmt::Debug for Experiment {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -156,6 +166,7 @@ impl std::fmt::Debug for Experiment {
             .field("reference", &self.reference)
             .field("overlays", &self.overlays)
             .field("only", &self.only)
+            .field("oracle", &self.oracle)
             .finish()
     }
 }
@@ -166,7 +177,8 @@ pub struct Outcome {
     /// One report per metric (frames: every clean frame, then every smoky one).
     pub reports: Vec<Report>,
     /// Overlay figures by (video, condition): the frame with the ground truth (green) and each method's mask
-    /// (red), one panel per method.
+    /// (red), one panel per method at half the frame's resolution or more, in a grid, with the frame's name
+    /// ([`overlay_grid`]).
     pub overlays: BTreeMap<(String, Condition), RgbImage>,
 }
 
@@ -177,21 +189,23 @@ impl Outcome {
     }
 }
 
-/// Probability maps of `seg` for raw `frames` (and raw simulated masks), as 8-bit images of `gt_size`
-/// (width, height): the input is preprocessed to [`InputSize::of`] `seg`, the output resized back into the crop.
+/// Probability maps of `seg` for raw `frames` (and raw simulated masks) of a video whose crop is `crop`
+/// ([`Video::crop`]), as 8-bit images of `gt_size` (width, height): the input is preprocessed to
+/// [`InputSize::of`] `seg`, the output resized back into the crop (0 outside it).
 pub fn predict_at_ground_truth(
     seg: &dyn Segmenter,
     frames: &[RgbImage],
     sims: Option<&[GrayImage]>,
     gt_size: (u32, u32),
+    crop: Option<Crop>,
 ) -> Result<Vec<GrayImage>> {
     let sims = if seg.needs_sim_mask() { sims } else { None };
-    let batch = PreparedBatch::new(InputSize::of(seg), frames, sims)?;
+    let batch = PreparedBatch::new(InputSize::of(seg), frames, sims, crop)?;
     batch.predict(seg, gt_size)
 }
 
 /// A batch of raw frames (and simulated masks) as the methods of one [`InputSize`] see it: prepared once and
-/// shared by every method of that size (frames Catmull–Rom, masks nearest, inside the dataset's crop).
+/// shared by every method of that size (frames Catmull–Rom, masks nearest, inside the video's crop).
 struct PreparedBatch<'a> {
     frames: Cow<'a, [RgbImage]>,
     sims: Option<Cow<'a, [GrayImage]>>,
@@ -207,6 +221,7 @@ impl<'a> PreparedBatch<'a> {
         input: InputSize,
         frames: &'a [RgbImage],
         sims: Option<&'a [GrayImage]>,
+        crop: Option<Crop>,
     ) -> Result<Self> {
         let frame_size = frames.first().map_or((0, 0), |f| f.dimensions());
         let (fw, fh) = frame_size;
@@ -219,9 +234,9 @@ impl<'a> PreparedBatch<'a> {
             },
             InputSize::Resized { height, width } => {
                 let pre = Preprocess {
+                    crop,
                     height,
                     width,
-                    ..Preprocess::for_frame_size(fw, fh)
                 };
                 let small: Vec<RgbImage> = frames
                     .iter()
@@ -333,11 +348,10 @@ pub fn occlusion_flags(
     Ok(None)
 }
 
-/// Whether a mask has a tool pixel on the border of its frame's crop.
-pub fn touches_border(gt: &GrayImage) -> bool {
+/// Whether a mask has a tool pixel on the border of `crop` (its video's, [`Video::crop`]; `None`: the image).
+pub fn touches_border(gt: &GrayImage, crop: Option<Crop>) -> bool {
     let (w, h) = gt.dimensions();
-    let pre = Preprocess::for_frame_size(w, h);
-    let (x0, y0, cw, ch) = match pre.crop {
+    let (x0, y0, cw, ch) = match crop {
         Some(c) => (c.x, c.y, c.width, c.height),
         None => (0, 0, w, h),
     };
@@ -390,6 +404,91 @@ impl Experiment {
         (lent, MethodLoan { order, kept })
     }
 
+    /// Runs the methods that need simulated masks again on `videos` (of the dataset at `dataset_root`), once per
+    /// entry of `runs` (a progress label and the masks' source), and returns per run the `metric` report of
+    /// `base` (this experiment's own reports of the same videos) with those methods' scores replaced by the new
+    /// ones; the other methods (and the oracle) keep theirs. The methods and the metric are lent to the runs and
+    /// given back in their order, also on error.
+    pub fn rerun_sim_methods<P: StageProgress + ?Sized>(
+        &mut self,
+        metric: &str,
+        base: &[Report],
+        dataset_root: &Path,
+        videos: &[&Video],
+        runs: &[(String, &SimSourceFn<'_>)],
+        progress: &mut P,
+    ) -> Result<Vec<Report>> {
+        let internal = |what: &str| ExperimentError::Invalid(format!("internal: {what}"));
+        let main = base
+            .iter()
+            .find(|r| r.metric() == metric)
+            .ok_or_else(|| internal(&format!("the {metric} report is missing")))?;
+        let metric_at = self
+            .metrics
+            .iter()
+            .position(|m| m.name() == metric)
+            .ok_or_else(|| {
+                ExperimentError::Invalid(format!("the experiment has no metric {metric:?}"))
+            })?;
+        let (with_sim, loan) = self.lend_sim_methods();
+        let sim_names: Vec<String> = with_sim.iter().map(|m| m.name().to_string()).collect();
+        let names: Vec<String> = main.method_names().iter().map(|s| s.to_string()).collect();
+        let mut sub = Experiment {
+            methods: with_sim,
+            metrics: vec![self.metrics.remove(metric_at)],
+            smoke: self.smoke,
+            threshold: self.threshold,
+            batch: self.batch,
+            reference: None,
+            overlays: false,
+            only: self.only,
+            oracle: None,
+        };
+        let mut reports = Vec::with_capacity(runs.len());
+        let result = (|| -> Result<()> {
+            for (label, source) in runs {
+                if sub.methods.is_empty() {
+                    reports.push(main.clone());
+                    continue;
+                }
+                let n: usize = videos.iter().map(|v| v.frames.len()).sum();
+                progress.stage_start(label, n as u64);
+                let sims = source()?;
+                let out = {
+                    let p: &P = &*progress;
+                    sub.run(dataset_root, videos, sims.as_ref(), &|k| p.stage_advance(k))?
+                };
+                progress.stage_end();
+                let r = out
+                    .report(metric)
+                    .ok_or_else(|| internal(&format!("the {label} run has no {metric} report")))?;
+                if r.frames() != main.frames() {
+                    return Err(internal(&format!(
+                        "the {label} run saw other frames than the main run"
+                    )));
+                }
+                let mut merged = Report::new(metric, main.frames().to_vec());
+                for name in &names {
+                    let scores = if sim_names.contains(name) {
+                        r.scores(name)
+                    } else {
+                        main.scores(name)
+                    }
+                    .ok_or_else(|| internal(&format!("no scores of {name}")))?;
+                    merged.add_method(name.clone(), scores.to_vec())?;
+                }
+                reports.push(merged);
+            }
+            Ok(())
+        })();
+        loan.give_back(self, std::mem::take(&mut sub.methods));
+        if let Some(m) = sub.metrics.pop() {
+            self.metrics.insert(metric_at, m);
+        }
+        result?;
+        Ok(reports)
+    }
+
     /// The conditions this experiment runs.
     pub fn conditions(&self) -> Vec<Condition> {
         let mut c = vec![Condition::Clean];
@@ -424,12 +523,17 @@ impl Experiment {
             ));
         }
         let needs_sim = self.methods.iter().any(|m| m.needs_sim_mask());
+        // The rows: every method, then the oracle.
+        let mut rows: Vec<&str> = self.methods.iter().map(|m| m.name()).collect();
+        if self.oracle.is_some() {
+            rows.push(ORACLE);
+        }
         let conditions = self.conditions();
         let mut scores: Vec<Scores> = conditions
             .iter()
             .map(|_| Scores {
                 frames: Vec::new(),
-                values: vec![vec![Vec::new(); self.methods.len()]; self.metrics.len()],
+                values: vec![vec![Vec::new(); rows.len()]; self.metrics.len()],
             })
             .collect();
         let mut overlays = BTreeMap::new();
@@ -507,12 +611,24 @@ impl Experiment {
                         let at = match prepared.iter().position(|(i, _)| *i == input) {
                             Some(at) => at,
                             None => {
-                                prepared
-                                    .push((input, PreparedBatch::new(input, frames, sim_masks)?));
+                                prepared.push((
+                                    input,
+                                    PreparedBatch::new(input, frames, sim_masks, video.crop)?,
+                                ));
                                 prepared.len() - 1
                             }
                         };
                         preds.push(prepared[at].1.predict(m.as_ref(), gt_size)?);
+                    }
+                    if let Some((height, width)) = self.oracle {
+                        let oracle = SimOnly::at(height, width);
+                        let batch = PreparedBatch::new(
+                            InputSize::of(&oracle),
+                            frames,
+                            Some(&gts),
+                            video.crop,
+                        )?;
+                        preds.push(batch.predict(&oracle, gt_size)?);
                     }
                     let sc = &mut scores[ci];
                     for (k, (rec, gt)) in chunk.iter().zip(&gts).enumerate() {
@@ -521,7 +637,7 @@ impl Experiment {
                                 .with_smoke(condition == Condition::Smoke)
                                 .with_occluded(match &occluded {
                                     Some(flags) => flags.get(&rec.name).copied().unwrap_or(false),
-                                    None => touches_border(gt),
+                                    None => touches_border(gt, video.crop),
                                 }),
                         );
                         for (mi, p) in preds.iter().enumerate() {
@@ -539,7 +655,21 @@ impl Experiment {
                                 .collect();
                             overlays.insert(
                                 (video.name.clone(), condition),
-                                montage(&frames[k], gt, &panels, self.threshold)?,
+                                overlay_grid(
+                                    &frames[k],
+                                    gt,
+                                    &panels,
+                                    &format!(
+                                        "{} · frame {} · {}",
+                                        video.name,
+                                        chunk[k].name,
+                                        condition.as_str()
+                                    ),
+                                    &GridOptions {
+                                        threshold: self.threshold,
+                                        ..GridOptions::default()
+                                    },
+                                )?,
                             );
                         }
                     }
@@ -551,12 +681,12 @@ impl Experiment {
         let mut reports = Vec::with_capacity(self.metrics.len());
         for (ki, metric) in self.metrics.iter().enumerate() {
             let mut report = Report::new(metric.name(), frames.clone());
-            for (mi, m) in self.methods.iter().enumerate() {
+            for (mi, name) in rows.iter().enumerate() {
                 let v: Vec<f64> = scores
                     .iter()
                     .flat_map(|s| s.values[ki][mi].iter().copied())
                     .collect();
-                report.add_method(m.name(), v)?;
+                report.add_method(*name, v)?;
             }
             if let Some(r) = &self.reference {
                 if self.methods.iter().any(|m| m.name() == r) {
@@ -567,63 +697,6 @@ impl Experiment {
         }
         Ok(Outcome { reports, overlays })
     }
-}
-
-/// The overlay figure of one frame: one panel per method, each the frame with the ground truth's outline
-/// (green) and the method's (red), scaled to at most 240 px wide, side by side.
-fn montage(
-    frame: &RgbImage,
-    gt: &GrayImage,
-    panels: &[(&str, &GrayImage)],
-    threshold: Threshold,
-) -> Result<RgbImage> {
-    let opts = OverlayOptions {
-        threshold,
-        thickness: 1,
-        ..OverlayOptions::default()
-    };
-    let (w, h) = frame.dimensions();
-    let scale = (240.0 / f64::from(w)).min(1.0);
-    let (pw, ph) = (
-        ((f64::from(w) * scale).round() as u32).max(1),
-        ((f64::from(h) * scale).round() as u32).max(1),
-    );
-    let mut out = RgbImage::from_pixel(pw * panels.len() as u32, ph, Rgb([0, 0, 0]));
-    // Drawn at the panel size, so that outlines and legend text keep their pixel size.
-    let shrink_rgb = |img: &RgbImage| {
-        if (pw, ph) == (w, h) {
-            img.clone()
-        } else {
-            imageops::resize(img, pw, ph, imageops::FilterType::Triangle)
-        }
-    };
-    let shrink_gray = |img: &GrayImage| {
-        if (pw, ph) == (w, h) {
-            img.clone()
-        } else {
-            imageops::resize(img, pw, ph, imageops::FilterType::Triangle)
-        }
-    };
-    let small_frame = shrink_rgb(frame);
-    let small_gt = shrink_gray(gt);
-    for (i, (name, mask)) in panels.iter().enumerate() {
-        let small_mask = shrink_gray(mask);
-        let layers = [
-            OverlayLayer {
-                name: "ground truth",
-                mask: &small_gt,
-                colour: Rgb([40, 220, 60]),
-            },
-            OverlayLayer {
-                name,
-                mask: &small_mask,
-                colour: Rgb([230, 40, 40]),
-            },
-        ];
-        let panel = overlay(&small_frame, &layers, &opts)?;
-        imageops::replace(&mut out, &panel, i64::from(pw) * i as i64, 0);
-    }
-    Ok(out)
 }
 
 #[cfg(test)]
@@ -637,16 +710,17 @@ mod tests {
         let mut gt = GrayImage::new(720, 576);
         gt.put_pixel(35, 300, Luma([255]));
         gt.put_pixel(37, 300, Luma([255]));
-        assert!(!touches_border(&gt));
+        let crop = Some(kinseg_data::DVRK_SD_CROP);
+        assert!(!touches_border(&gt, crop));
         gt.put_pixel(36, 300, Luma([255]));
-        assert!(touches_border(&gt));
+        assert!(touches_border(&gt, crop));
         // Other sizes are not cropped: the image border counts.
         let mut small = GrayImage::new(64, 48);
         small.put_pixel(10, 47, Luma([255]));
-        assert!(touches_border(&small));
+        assert!(touches_border(&small, None));
         small.put_pixel(10, 47, Luma([0]));
         small.put_pixel(10, 46, Luma([255]));
-        assert!(!touches_border(&small));
+        assert!(!touches_border(&small, None));
     }
 
     #[test]
@@ -666,6 +740,7 @@ mod tests {
             rig: None,
             camera: None,
             frame_size: (720, 576),
+            crop: None,
         };
         let err = occlusion_flags(dir.path(), &video).unwrap_err().to_string();
         assert!(err.contains("meta.csv line 3"), "{err}");

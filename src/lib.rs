@@ -4,6 +4,8 @@
 //!
 //! - [`experiment`]: the methods × metrics run on test videos, clean and with smoke ([`Experiment`]);
 //! - [`noise`]: the kinematic-noise study ([`NoiseStudy`]) and its added base error ([`BaseError`]);
+//! - [`summary`]: `summary.json` and the report over training seeds;
+//! - [`reliance`]: how much the sim-mask methods rely on their masks (zeroed, shuffled: [`MaskReliance`]);
 //! - [`comparison`]: `kinseg compare` as a library: settings, training, test, the noise study;
 //! - [`report`]: the report files of a comparison;
 //! - [`verdict`]: whether a published ordering of methods is reproduced;
@@ -19,17 +21,20 @@ pub mod experiment;
 mod git_head;
 pub mod noise;
 pub mod provenance;
+pub mod reliance;
 pub mod report;
 pub mod report_md;
+pub mod summary;
 pub mod verdict;
 
 pub use experiment::{
-    predict_at_ground_truth, Condition, Experiment, ExperimentError, InputSize, Outcome, SmokeSpec,
-    StageProgress,
+    predict_at_ground_truth, Condition, Experiment, ExperimentError, InputSize, Outcome,
+    SimSourceFn, SmokeSpec, StageProgress, ORACLE,
 };
 pub use noise::{
     noise_simulation, perturbed_simulation, BaseError, NoiseRow, NoiseStudy, SimsAtLevel,
 };
+pub use reliance::{MaskReliance, RelianceRow};
 
 /// The README's Rust examples ("Adding a network, a metric, a kinematic source"), compiled and run as doc tests.
 #[cfg(doctest)]

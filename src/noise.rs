@@ -12,12 +12,13 @@ use std::path::Path;
 use image::GrayImage;
 use kinseg_data::{frame_seed, RenderedSimulation, SimMaskSource, Video};
 use kinseg_kinematics::{Rig, RigAdjustment};
-use kinseg_metrics::{Curve, LinePlotOptions, Report, Subset, Summary};
-use kinseg_model::Segmenter;
+use kinseg_metrics::{Curve, CurveStyle, LinePlotOptions, Panel, Report, Subset, Summary};
 use nalgebra::{Translation3, Vector3};
 use serde::Serialize;
 
-use crate::experiment::{Condition, Experiment, ExperimentError, Result, StageProgress};
+use crate::experiment::{
+    Condition, Experiment, ExperimentError, Result, SimSourceFn, StageProgress,
+};
 
 /// A unit vector uniform on the sphere, from two 64-bit hashes.
 fn direction(seed: u64, key: &str) -> Vector3<f64> {
@@ -142,71 +143,32 @@ impl NoiseStudy {
         sims_at: &SimsAtLevel<'_>,
         progress: &mut P,
     ) -> Result<Self> {
-        let internal = |what: &str| ExperimentError::Invalid(format!("internal: {what}"));
-        let iou = base
+        let iou = base.iter().find(|r| r.metric() == metric).ok_or_else(|| {
+            ExperimentError::Invalid(format!("internal: the {metric} report is missing"))
+        })?;
+        let sources: Vec<(f64, Box<SimSourceFn<'_>>)> = levels_mm
             .iter()
-            .find(|r| r.metric() == metric)
-            .ok_or_else(|| internal(&format!("the {metric} report is missing")))?;
-        let metric_at = exp
-            .metrics
+            .filter(|&&l| l != 0.0)
+            .map(|&l| (l, Box::new(move || sims_at(l)) as Box<SimSourceFn<'_>>))
+            .collect();
+        let runs: Vec<(String, &SimSourceFn<'_>)> = sources
             .iter()
-            .position(|m| m.name() == metric)
-            .ok_or_else(|| {
-                ExperimentError::Invalid(format!("the experiment has no metric {metric:?}"))
-            })?;
-        let (with_sim, loan) = exp.lend_sim_methods();
-        let sim_names: Vec<String> = with_sim.iter().map(|m| m.name().to_string()).collect();
-        let names: Vec<String> = iou.method_names().iter().map(|s| s.to_string()).collect();
-        let mut sub = Experiment {
-            methods: with_sim,
-            metrics: vec![exp.metrics.remove(metric_at)],
-            smoke: exp.smoke,
-            threshold: exp.threshold,
-            batch: exp.batch,
-            reference: None,
-            overlays: false,
-            only: exp.only,
-        };
-        let mut reports: Vec<(f64, Report)> = Vec::new();
-        let result = (|| -> Result<()> {
-            for &level in levels_mm {
-                if level == 0.0 || sub.methods.is_empty() {
-                    reports.push((level, iou.clone()));
-                    continue;
-                }
-                let n: usize = videos.iter().map(|v| v.frames.len()).sum();
-                progress.stage_start(&format!("noise {level} mm"), n as u64);
-                let sims = sims_at(level)?;
-                let out = {
-                    let p: &P = &*progress;
-                    sub.run(dataset_root, videos, sims.as_ref(), &|k| p.stage_advance(k))?
-                };
-                progress.stage_end();
-                let r = out
-                    .report(metric)
-                    .ok_or_else(|| internal(&format!("the noise run has no {metric} report")))?;
-                if r.frames() != iou.frames() {
-                    return Err(internal("the noise run saw other frames than the main run"));
-                }
-                let mut merged = Report::new(metric, iou.frames().to_vec());
-                for name in &names {
-                    let scores = if sim_names.contains(name) {
-                        r.scores(name)
-                    } else {
-                        iou.scores(name)
-                    }
-                    .ok_or_else(|| internal(&format!("no scores of {name}")))?;
-                    merged.add_method(name.clone(), scores.to_vec())?;
-                }
-                reports.push((level, merged));
-            }
-            Ok(())
-        })();
-        loan.give_back(exp, std::mem::take(&mut sub.methods));
-        if let Some(m) = sub.metrics.pop() {
-            exp.metrics.insert(metric_at, m);
+            .map(|(l, f)| (format!("noise {l} mm"), f.as_ref()))
+            .collect();
+        let mut rerun = exp
+            .rerun_sim_methods(metric, base, dataset_root, videos, &runs, progress)?
+            .into_iter();
+        let mut reports: Vec<(f64, Report)> = Vec::with_capacity(levels_mm.len());
+        for &level in levels_mm {
+            let r = if level == 0.0 {
+                iou.clone()
+            } else {
+                rerun.next().ok_or_else(|| {
+                    ExperimentError::Invalid("internal: a noise level was not run".into())
+                })?
+            };
+            reports.push((level, r));
         }
-        result?;
         let refs: Vec<(f64, &Report)> = reports.iter().map(|(l, r)| (*l, r)).collect();
         Self::from_reports(&refs)
     }
@@ -331,40 +293,74 @@ impl NoiseStudy {
         out
     }
 
-    /// Median score (%) against the added error, one curve per (method, condition).
-    pub fn curves(&self) -> Vec<Curve> {
-        let mut curves = Vec::new();
-        for cond in self.conditions() {
-            for m in &self.methods {
-                let points: Vec<(f64, f64)> = self
-                    .levels_mm
+    /// Whether `method`'s score is the same at every level in every condition: the image-only methods, whose
+    /// scores the study copies from the main run rather than running them again (it takes two levels to tell).
+    fn unaffected(&self, method: &str) -> bool {
+        self.levels_mm.len() > 1
+            && self.conditions().into_iter().all(|cond| {
+                let mut cells = self.levels_mm.iter().map(|&l| self.cell(l, cond, method));
+                let first = cells.next().flatten();
+                first.is_some() && cells.all(|c| c == first)
+            })
+    }
+
+    /// The figure: one panel per condition, one curve per method (median score in % against the added error)
+    /// in the method's colour of the box plots (its place in [`Self::methods`]); methods the added error does
+    /// not change (the image-only ones) as dashed references, the others solid with markers.
+    pub fn panels(&self) -> Vec<Panel> {
+        self.conditions()
+            .into_iter()
+            .map(|cond| Panel {
+                title: cond.to_string(),
+                curves: self
+                    .methods
                     .iter()
-                    .filter_map(|&l| self.cell(l, cond, m).map(|s| (l, s.median * 100.0)))
-                    .collect();
-                if !points.is_empty() {
-                    curves.push(Curve {
-                        name: format!("{m} ({cond})"),
-                        points,
-                    });
-                }
-            }
-        }
-        curves
+                    .enumerate()
+                    .filter_map(|(i, m)| {
+                        let points: Vec<(f64, f64)> = self
+                            .levels_mm
+                            .iter()
+                            .filter_map(|&l| self.cell(l, cond, m).map(|s| (l, s.median * 100.0)))
+                            .collect();
+                        let style = if self.unaffected(m) {
+                            CurveStyle::DashedReference
+                        } else {
+                            CurveStyle::Solid
+                        };
+                        (!points.is_empty()).then(|| Curve {
+                            name: m.clone(),
+                            points,
+                            style,
+                            colour: i,
+                        })
+                    })
+                    .collect(),
+            })
+            .collect()
     }
 
     /// Writes the figure (SVG or PNG by extension).
     pub fn write_plot(&self, path: &Path) -> Result<()> {
+        let panels = self.panels();
+        let dashed = panels
+            .iter()
+            .flat_map(|p| &p.curves)
+            .any(|c| c.style == CurveStyle::DashedReference);
+        let defaults = LinePlotOptions::default();
         let opts = LinePlotOptions {
             title: format!("median {} against added base error", self.metric),
             x_label: "added base (hand-eye) error (mm)".into(),
             y_label: format!("median {} (%)", self.metric),
-            ..LinePlotOptions::default()
+            legend_title: if dashed {
+                "dashed: image only".into()
+            } else {
+                String::new()
+            },
+            // Room for one legend line per method.
+            height: defaults.height.max(160 + 24 * self.methods.len() as u32),
+            ..defaults
         };
-        Ok(kinseg_metrics::write_line_plot(
-            path,
-            &self.curves(),
-            &opts,
-        )?)
+        Ok(kinseg_metrics::write_line_plot(path, &panels, &opts)?)
     }
 }
 

@@ -1,5 +1,5 @@
-//! The report writers of a comparison: figures, the noise study's table and plot, `report.csv`, `report.json`
-//! and, last, `report.md` (its presence marks a finished run), each written atomically.
+//! The report writers of a comparison: figures, the noise study's table and plot, `report.csv`, `report.json`,
+//! `summary.json` ([`crate::summary`]) and, last, `report.md` (its presence marks a finished run), each written atomically.
 
 use std::path::Path;
 use std::time::Instant;
@@ -10,6 +10,7 @@ use serde_json::json;
 use crate::comparison::{report_csv, write_figures, ComparisonError, ComparisonOutcome, Result};
 use crate::provenance::Provenance;
 use crate::report_md::markdown;
+use crate::summary::{summary_json, SeedSummary};
 use crate::verdict::{verdict, Verdict, VerdictSpec};
 
 /// Writes the report of `result` into `out_dir`: figures, the noise study's table and plot, `report.csv`,
@@ -56,6 +57,7 @@ pub fn write_report(
             .collect::<Result<Vec<_>>>()?,
         "verdict": verdict.json,
         "kinematic_noise": result.noise,
+        "mask_reliance": result.reliance,
         "timings_s": result.timings.stages().iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
     });
     let mut report_json = report_json;
@@ -66,6 +68,15 @@ pub fn write_report(
             json!({ "predictions_of": source, "videos": records }),
         );
     }
+    let summary = summary_json(
+        &[SeedSummary::of(result, &spec.reference)?],
+        &spec.reference,
+        &spec.baselines,
+    )?;
+    write_atomic(
+        &out_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
     write_atomic(&out_dir.join("report.csv"), csv.as_bytes())?;
     write_atomic(
         &out_dir.join("report.json"),

@@ -95,6 +95,16 @@ pub fn markdown(
         let _ = writeln!(md, "{}", n.to_markdown());
         let _ = writeln!(md, "![kinematic noise](plots/kinematic_noise.svg)\n");
     }
+    if let Some(r) = &result.reliance {
+        let _ = writeln!(md, "## Mask reliance\n");
+        let _ = writeln!(
+            md,
+            "Every method that reads the simulated masks, tested again with every mask blanked (zero mask) and with \
+             every frame given the mask of the frame half its video away (shuffled mask, the negative control). \
+             Median IoU (%), the change from the recorded masks in parentheses.\n"
+        );
+        let _ = writeln!(md, "{}", r.to_markdown());
+    }
     if let Some((source, records)) = &result.calibration {
         let _ = writeln!(md, "## Test-time calibration\n");
         let _ = writeln!(
@@ -195,6 +205,7 @@ mod tests {
             },
             tables,
             noise: None,
+            reliance: None,
             calibration: None,
             timings,
         }

@@ -36,7 +36,11 @@ impl VerdictSpec {
             ],
             reference_phrase: "The dual network".into(),
             baseline_kind: "image-only".into(),
-            unranked: vec![kinseg_model::Segmenter::name(&kinseg_model::SimOnly).to_string()],
+            unranked: vec![
+                kinseg_model::Segmenter::name(&kinseg_model::SimOnly::at(1, 1)).to_string(),
+                kinseg_model::Segmenter::name(&kinseg_model::SimOnly::native()).to_string(),
+                crate::experiment::ORACLE.to_string(),
+            ],
             published: Some(
                 "the paper: +6.22 clean, +4.68 with smoke over RASNet; +11.82 and +25.76 over TernausNet"
                     .into(),

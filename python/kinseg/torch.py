@@ -3,8 +3,8 @@
 ``to_tensor=False``) samples hold numpy arrays, and the class is a plain sequence.
 
 Every sample is read and preprocessed exactly as the Rust training does (``kinseg train``): the frame is cropped
-and resized with Catmull–Rom, the masks with nearest neighbour, with the crop the Rust side picks for the
-frame size (``Preprocess.for_frame_size``). The simulated mask comes from the video's ``simulation/`` PNGs
+and resized with Catmull–Rom, the masks with nearest neighbour, inside the video's crop as the Rust side uses it
+(the manifest's ``crop`` rule: none for synthetic frames). The simulated mask comes from the video's ``simulation/`` PNGs
 (``sim="file"``) or is rendered per sample from the video's recorded kinematics, rig and camera
 (``sim="render"``), optionally from perturbed kinematics: every PSM base moved by ``base_error_mm`` in a random
 direction and Gaussian noise of ``joint_noise_std`` added to the joint values, fresh for every sample (or
@@ -73,9 +73,11 @@ class _Video:
 
     def __init__(self, entry: Dict[str, Any], size: Optional[Tuple[int, int]], need_kinematics: bool):
         self.entry = entry
-        width, height = entry["frame_size"]
+        # The video's own crop (the manifest's rule: none for synthetic frames, the dVRK SD crop for 720×576
+        # recordings), as the Rust side uses it.
+        crop = entry["crop"]
         self.preprocess = (
-            None if size is None else Preprocess.for_frame_size(width, height, height=size[0], width=size[1])
+            None if size is None else Preprocess(height=size[0], width=size[1], crop=None if crop is None else tuple(crop))
         )
         self.kinematics: Dict[str, np.ndarray] = {}
         self.ecm: Optional[np.ndarray] = None

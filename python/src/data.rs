@@ -17,7 +17,8 @@ fn path_str(p: &Path) -> String {
 /// file it names and reporting every problem at once (``ValueError``), as ``kinseg train`` does.
 ///
 /// Returns:
-///     dict: ``{"name", "source", "videos": [{"name", "split", "frame_size": (width, height), "frames":
+///     dict: ``{"name", "source", "videos": [{"name", "split", "frame_size": (width, height), "crop": (x, y,
+///     width, height) | None (the part of the frames the networks see, from the manifest's crop rule), "frames":
 ///     [{"name", "frame", "ground_truth": [paths], "simulation": path | None}], "kinematics": {"psm1", "psm2",
 ///     "psm3", "ecm", "layout"} | None, "rig": path | None, "camera": path | None}]}``, frames in natural
 ///     order, paths resolved.
@@ -33,6 +34,7 @@ pub fn open_dataset<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, 
         video.set_item("name", &v.name)?;
         video.set_item("split", v.split.to_string())?;
         video.set_item("frame_size", v.frame_size)?;
+        video.set_item("crop", v.crop.map(|c| (c.x, c.y, c.width, c.height)))?;
         let frames = PyList::empty(py);
         for f in &v.frames {
             let frame = PyDict::new(py);

@@ -38,6 +38,8 @@ def test_open_dataset(dataset):
     assert [v["name"] for v in info["videos"]] == ["video01", "video02", "video03"]
     v = info["videos"][0]
     assert v["split"] == "train" and v["frame_size"] == (720, 576) and len(v["frames"]) == 4
+    # Synthetic frames have no side artefacts: the manifest says the networks see the whole frame.
+    assert v["crop"] is None
     assert v["frames"][0]["name"] == "000" and v["frames"][0]["frame"].endswith("video01/frames/000.png")
     assert v["kinematics"]["layout"] == "joints-by-rows" and v["rig"].endswith("rig.toml")
     with pytest.raises(FileNotFoundError, match="manifest.toml"):
@@ -53,7 +55,7 @@ def test_samples_are_the_files_preprocessed(dataset):
     assert s["ground_truth"].shape == (1, 256, 320) and set(np.unique(s["ground_truth"])) <= {0.0, 1.0}
     assert s["sim"].shape == (1, 256, 320)
     rec = ds.videos[0]["frames"][1]
-    pre = kinseg.Preprocess.for_frame_size(720, 576)
+    pre = kinseg.Preprocess(256, 320, crop=None)
     frame = pre.frame(kinseg.read_rgb(rec["frame"]))
     np.testing.assert_array_equal(s["frame"], frame.transpose(2, 0, 1).astype(np.float32) / np.float32(255))
     np.testing.assert_array_equal(s["ground_truth"][0] * 255, pre.mask(kinseg.read_gray(rec["ground_truth"][0])))

@@ -34,7 +34,7 @@ use super::train::parse_hw;
 /// Arguments of `kinseg bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Network: ternausnet11, rasnet or dual (with --infer: only that one; default all three).
+    /// Network: ternausnet11, rasnet, dual or dual-paper (with --infer: only that one; default all four).
     #[arg(long, required_unless_present = "infer")]
     model: Option<String>,
     /// Width multiplier.
@@ -167,7 +167,8 @@ fn end_to_end(
         let t0 = Instant::now();
         masks.masks_into(k..k + 1, &mut sim)?;
         let t1 = Instant::now();
-        let map = predict_at_ground_truth(&net, &frames[k..k + 1], Some(&sim), frame_size)?;
+        let map =
+            predict_at_ground_truth(&net, &frames[k..k + 1], Some(&sim), frame_size, video.crop)?;
         let t2 = Instant::now();
         std::hint::black_box(&map);
         if k >= warmup {

@@ -21,6 +21,7 @@ use kinseg::comparison::{
 use kinseg::experiment::StageProgress;
 use kinseg::provenance::Provenance;
 use kinseg::report::write_report;
+use kinseg::summary::{seeds_markdown, summary_json, SeedSummary};
 use kinseg::verdict::VerdictSpec;
 use kinseg_data::{split_counts, DEFAULT_ALPHA};
 
@@ -45,7 +46,8 @@ pub struct CompareArgs {
     /// Frames per synthetic video (with `--synth`).
     #[arg(long)]
     frames: Option<usize>,
-    /// Methods, comma-separated: ternausnet11, rasnet, dual, sim-only.
+    /// Methods, comma-separated: ternausnet11, rasnet, dual, dual-paper (the paper's dual network, without
+    /// kinseg's direct mask path), sim-only.
     #[arg(long, default_value = "ternausnet11,rasnet,dual,sim-only")]
     models: String,
     /// Channel-width multiplier of every network (1.0: the published networks).
@@ -63,12 +65,23 @@ pub struct CompareArgs {
     /// Batch size (at least 2: RASNet and the dual network have batch norm on pooled features).
     #[arg(long)]
     batch: Option<usize>,
-    /// Seed of the synthetic data, the initial weights, the data order and the smoke.
+    /// Seed of the synthetic data, the smoke and the noise study's directions; also the training seed unless
+    /// --seeds is given.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Training seeds, comma-separated (e.g. 0,1,2): every network is trained and tested once per seed on the
+    /// same data and test conditions, each seed's report in `--out/seed<N>/`; `--out` gets `summary.json`
+    /// (per seed and the median over seeds) and `report.md` (whether the dual network beats the best
+    /// image-only network in every seed).
+    #[arg(long)]
+    seeds: Option<String>,
     /// Smoke intensity.
     #[arg(long, default_value_t = DEFAULT_ALPHA)]
     alpha: f64,
+    /// Train without the recipe (corrupted frames, masks from perturbed kinematics, dilated, eroded or
+    /// dropped; model selection on clean and corrupted validation frames): flips only, as the paper.
+    #[arg(long)]
+    no_recipe: bool,
     /// The kinematic-noise study: added base error levels in mm, comma-separated (e.g. 0,2,5,10).
     #[arg(long)]
     kinematic_noise: Option<String>,
@@ -98,7 +111,7 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
             MethodChoice::SimOnly
         } else {
             MethodChoice::Net(name.parse().with_context(|| {
-                format!("--models {text:?}: {name:?} is not ternausnet11, rasnet, dual or sim-only")
+                format!("--models {text:?}: {name:?} is not ternausnet11, rasnet, dual, dual-paper or sim-only")
             })?)
         };
         if out.contains(&w) {
@@ -107,7 +120,7 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
         out.push(w);
     }
     if out.is_empty() {
-        bail!("--models {text:?}: expected at least one of ternausnet11, rasnet, dual, sim-only");
+        bail!("--models {text:?}: expected at least one of ternausnet11, rasnet, dual, dual-paper, sim-only");
     }
     Ok(out)
 }
@@ -158,7 +171,9 @@ fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
         batch: args.batch.unwrap_or(p.batch),
         max_minutes: args.max_minutes.or(p.max_minutes),
         seed: args.seed,
+        train_seed: args.seed,
         smoke_alpha: args.alpha,
+        recipe: p.recipe && !args.no_recipe,
         ..*p
     };
     if s.epochs == 0 {
@@ -241,6 +256,22 @@ impl ComparisonProgress for BarProgress {
     }
 }
 
+/// Training seeds from "0,1,2" (distinct, at least one).
+fn parse_seeds(text: &str) -> anyhow::Result<Vec<u64>> {
+    let mut out: Vec<u64> = Vec::new();
+    for part in text.split(',') {
+        let v: u64 = part
+            .trim()
+            .parse()
+            .with_context(|| format!("--seeds {text:?}: {part:?} is not a non-negative integer"))?;
+        if out.contains(&v) {
+            bail!("--seeds {text:?}: seed {v} appears twice");
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
 /// Runs `kinseg compare`.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     let mut timings = Timings::start();
@@ -262,49 +293,95 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    let comparison = Comparison {
-        settings: s,
-        methods,
-        noise_levels_mm: levels,
-        out_dir: args.out.clone(),
-        resume: args.resume,
-        verdict: VerdictSpec::paper(),
-        calibrate: args.calibrate,
+    let seeds = match &args.seeds {
+        Some(text) => parse_seeds(text)?,
+        None => vec![args.seed],
     };
+    let several = args.seeds.is_some();
     let mut progress = BarProgress::new();
-
-    // The dataset.
-    let data_dir = match &args.data {
-        Some(d) => d.clone(),
-        None => {
-            let dir = args.out.join("data");
-            comparison.synthesise(&dir, &mut timings, &mut progress)?;
-            dir
+    let mut summaries = Vec::new();
+    let mut reports = serde_json::Map::new();
+    let mut data_dir: Option<PathBuf> = args.data.clone();
+    for &seed in &seeds {
+        let out_dir = if several {
+            args.out.join(format!("seed{seed}"))
+        } else {
+            args.out.clone()
+        };
+        let comparison = Comparison {
+            settings: CompareSettings {
+                train_seed: seed,
+                ..s
+            },
+            methods: methods.clone(),
+            noise_levels_mm: levels.clone(),
+            out_dir: out_dir.clone(),
+            resume: args.resume,
+            verdict: VerdictSpec::paper(),
+            calibrate: args.calibrate,
+        };
+        if several {
+            progress.message(&format!("training seed {seed}"));
         }
-    };
-    let opened = args.dataset.open(&data_dir)?;
-    opened.require_sim_masks(&comparison.sim_mask_methods())?;
-    opened.require_ground_truth("the comparison")?;
+        // The dataset, synthesised once for every seed.
+        let dir = match &data_dir {
+            Some(d) => d.clone(),
+            None => {
+                let dir = args.out.join("data");
+                comparison.synthesise(&dir, &mut timings, &mut progress)?;
+                data_dir = Some(dir.clone());
+                dir
+            }
+        };
+        let opened = args.dataset.open(&dir)?;
+        opened.require_sim_masks(&comparison.sim_mask_methods())?;
+        opened.require_ground_truth("the comparison")?;
 
-    // Training, test, the noise study; the report.
-    let mut result = comparison.run(&data_dir, &opened.dataset, timings, &mut progress)?;
-    let verdict = write_report(
-        &args.out,
-        &mut result,
-        &Provenance::of_this_process(),
-        &comparison.verdict,
-    )?;
-    if let Some(table) = result.tables.first() {
-        print!("{}", table.to_markdown());
+        // Training, test, the noise study; the report.
+        let run_timings = std::mem::replace(&mut timings, Timings::start());
+        let mut result = comparison.run(&dir, &opened.dataset, run_timings, &mut progress)?;
+        let verdict = write_report(
+            &out_dir,
+            &mut result,
+            &Provenance::of_this_process(),
+            &comparison.verdict,
+        )?;
+        if let Some(table) = result.tables.first() {
+            print!("{}", table.to_markdown());
+        }
+        if let Some(study) = &result.noise {
+            print!("\n{}", study.to_markdown());
+        }
+        if let Some(rel) = &result.reliance {
+            print!("\n{}", rel.to_markdown());
+        }
+        println!("\n{}", verdict.text);
+        eprintln!(
+            "wrote {} in {:.0} s",
+            out_dir.join("report.md").display(),
+            result.timings.elapsed_s()
+        );
+        summaries.push(SeedSummary::of(&result, &comparison.verdict.reference)?);
+        let json_path = out_dir.join("report.json");
+        let text = std::fs::read_to_string(&json_path)
+            .with_context(|| format!("{}: cannot read back", json_path.display()))?;
+        reports.insert(format!("{seed}"), serde_json::from_str(&text)?);
     }
-    if let Some(study) = &result.noise {
-        print!("\n{}", study.to_markdown());
+    if several {
+        let spec = VerdictSpec::paper();
+        let summary = summary_json(&summaries, &spec.reference, &spec.baselines)?;
+        kinseg_metrics::write_atomic(
+            &args.out.join("report.json"),
+            serde_json::to_string_pretty(&serde_json::json!({ "per_seed": reports }))?.as_bytes(),
+        )?;
+        kinseg_metrics::write_atomic(
+            &args.out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        let md = seeds_markdown(&summary, &seeds);
+        kinseg_metrics::write_atomic(&args.out.join("report.md"), md.as_bytes())?;
+        print!("\n{md}");
+        eprintln!("wrote {}", args.out.join("report.md").display());
     }
-    println!("\n{}", verdict.text);
-    eprintln!(
-        "wrote {} in {:.0} s",
-        args.out.join("report.md").display(),
-        result.timings.elapsed_s()
-    );
     Ok(())
 }

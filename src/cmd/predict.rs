@@ -165,7 +165,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                 );
             }
             let sims_ref = net.needs_sim_mask().then_some(sims.as_slice());
-            let probs = predict_at_ground_truth(&net, &frames, sims_ref, gt_size)?;
+            let probs = predict_at_ground_truth(&net, &frames, sims_ref, gt_size, video.crop)?;
             for ((rec, full), gt) in chunk.iter().zip(&probs).zip(&gts) {
                 write_png(&dir.join(format!("{}.png", rec.name)), full)?;
                 if let (Some(g), Some(gt)) = (&args.gt_out, gt) {

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 use kinseg_data::Split;
-use kinseg_model::{load_split, LossKind, ModelKind, TrainConfig};
+use kinseg_model::{load_split_with_variants, LossKind, ModelKind, TrainConfig};
 
 use super::dataset_args::DatasetArgs;
 use super::progress::TrainProgress;
@@ -20,7 +20,7 @@ pub struct TrainArgs {
     data: PathBuf,
     #[command(flatten)]
     dataset: DatasetArgs,
-    /// Network: ternausnet11, rasnet or dual.
+    /// Network: ternausnet11, rasnet, dual (kinseg's, with a direct mask path) or dual-paper (the paper's).
     #[arg(long)]
     model: String,
     /// Channel-width multiplier (every channel count × W, at least 8); 1.0 is the published network.
@@ -60,6 +60,10 @@ pub struct TrainArgs {
     /// Stop after this many minutes (validating and saving first).
     #[arg(long)]
     max_minutes: Option<f64>,
+    /// Without the training recipe (corrupted frames, masks from perturbed kinematics, dilated, eroded or
+    /// dropped; model selection on clean and corrupted validation frames): flips only, as the paper.
+    #[arg(long)]
+    no_recipe: bool,
     /// No random flips.
     #[arg(long)]
     no_flips: bool,
@@ -124,6 +128,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         max_minutes: args.max_minutes,
         threshold: 0.3,
         seed: args.seed,
+        recipe: (!args.no_recipe).then_some(kinseg_data::Recipe::DEFAULT),
     };
     // Before reading any frame: a batch that cannot fit in memory is refused now, not by an abort later.
     kinseg_model::check_memory(&cfg)?;
@@ -134,8 +139,15 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     opened.require_ground_truth("training")?;
     let ds = opened.dataset;
     let need_sim = model.needs_sim_mask();
-    let train = load_split(&ds, Split::Train, h as u32, w as u32, need_sim)?;
-    let val = load_split(&ds, Split::Val, h as u32, w as u32, need_sim)?;
+    let variants = if args.no_recipe {
+        0
+    } else {
+        kinseg::comparison::MASK_VARIANTS
+    };
+    let (h32, w32) = (h as u32, w as u32);
+    let train =
+        load_split_with_variants(&ds, Split::Train, h32, w32, need_sim, variants, args.seed)?;
+    let val = load_split_with_variants(&ds, Split::Val, h32, w32, need_sim, variants, args.seed)?;
     let init = args
         .encoder_weights
         .as_deref()

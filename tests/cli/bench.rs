@@ -24,11 +24,11 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
     let rows = lines(&out);
     assert_eq!(
         rows.len(),
-        7,
-        "3 networks × 2 batch sizes + 1 end to end:\n{out}"
+        10,
+        "4 networks × 2 batch sizes + 2 end to end (the two dual networks):\n{out}"
     );
     let mut seen = Vec::new();
-    for r in &rows[..6] {
+    for r in &rows[..8] {
         let batch = r["batch"].as_u64().unwrap() as f64;
         let ms = r["forward_ms_median"].as_f64().unwrap();
         let fps = r["frames_per_s"].as_f64().unwrap();
@@ -40,7 +40,7 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
             r["batch"].as_u64().unwrap(),
         ));
     }
-    for model in ["ternausnet11", "rasnet", "dual"] {
+    for model in ["ternausnet11", "rasnet", "dual", "dual-paper"] {
         for batch in [1, 8] {
             assert!(
                 seen.contains(&(model.to_string(), batch)),
@@ -48,7 +48,9 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
             );
         }
     }
-    let e = &rows[6];
+    assert_eq!(rows[9]["model"], "dual-paper");
+    assert_eq!(rows[9]["end_to_end"], true);
+    let e = &rows[8];
     assert_eq!(e["model"], "dual");
     assert_eq!(e["end_to_end"], true);
     assert_eq!(e["frame_size"], "720x576");

@@ -99,7 +99,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(tables.as_array().unwrap().len(), 2);
     assert_eq!(
         tables[0]["methods"],
-        serde_json::json!(["ternausnet11", "rasnet", "dual", "sim-only"])
+        serde_json::json!(["ternausnet11", "rasnet", "dual", "sim-only", "oracle"])
     );
     assert_eq!(tables[0]["reference"], "dual");
     assert!(j["verdict"]["ordering_reproduced_clean"].is_boolean());
@@ -114,8 +114,8 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         .starts_with("metric,section,video,method,n,"));
     let body: Vec<&str> = lines.collect();
     let sections = tables[0]["sections"].as_array().unwrap().len();
-    // 2 metrics × sections × (1 video + overall) × 4 methods.
-    assert_eq!(body.len(), 2 * sections * 2 * 4, "{csv}");
+    // 2 metrics × sections × (1 video + overall) × 5 rows (four methods and the oracle).
+    assert_eq!(body.len(), 2 * sections * 2 * 5, "{csv}");
     assert_eq!(
         body.iter()
             .filter(|l| l.starts_with("iou,no smoke,overall,dual,"))
@@ -123,7 +123,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         1
     );
 
-    // Figures: box plots (SVG + PNG), the noise plot, one overlay per test video and condition, 4 panels wide.
+    // Figures: box plots (SVG + PNG), the noise plot, one overlay per test video and condition, a 2×2 grid.
     // The occluded section (no smoke, as the paper's row) has its plot exactly when it has frames.
     let occluded = md.contains("### iou (%): occluded frames, no smoke");
     assert_eq!(out.join("plots/iou_occluded.svg").is_file(), occluded);
@@ -140,8 +140,9 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         )
         .unwrap()
         .to_rgb8();
-        assert_eq!(img.width(), 4 * 240, "{cond}");
-        assert_eq!(img.height(), 192, "{cond}");
+        // Four panels of 360×288 (half of 720×576) in two columns with 8 px gaps, under a 40 px title band.
+        assert_eq!(img.width(), 2 * 360 + 3 * 8, "{cond}");
+        assert_eq!(img.height(), 40 + 2 * 288 + 3 * 8, "{cond}");
     }
 
     // The kinematic-noise table: every method at both levels and conditions; image-only methods unchanged,
@@ -149,7 +150,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     let noise = &j["kinematic_noise"];
     assert_eq!(noise["levels_mm"], serde_json::json!([0.0, 5.0]));
     let rows = noise["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 2 * 4);
+    assert_eq!(rows.len(), 2 * 2 * 5);
     let cell = |level: f64, cond: &str, m: &str| {
         rows.iter()
             .find(|r| r["base_error_mm"] == level && r["condition"] == cond && r["method"] == m)
@@ -171,6 +172,54 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert!(std::fs::read_to_string(out.join("kinematic_noise.csv"))
         .unwrap()
         .starts_with("base_error_mm,condition,method,"));
+
+    // The oracle (the ground truth through the networks' 128×160 path and back, whole frame: synthetic data is
+    // not cropped) keeps nearly every pixel; the networks' scores cannot exceed what it leaves.
+    let oracle = overall_median(tables, "iou", "no smoke", "oracle");
+    assert!(oracle > 0.9 && oracle < 1.0, "oracle {oracle}");
+
+    // Mask reliance: every sim-mask method with zeroed and with shuffled masks. A blank mask gives sim-only an
+    // empty prediction (IoU 0 on frames with tools); the shuffled masks are real masks of other frames.
+    let rel = &j["mask_reliance"];
+    assert_eq!(rel["methods"], serde_json::json!(["dual", "sim-only"]));
+    let rel_rows = rel["rows"].as_array().unwrap();
+    assert_eq!(rel_rows.len(), 2 * 2 * 2, "{rel}");
+    let rel_cell = |control: &str, cond: &str, m: &str, key: &str| {
+        rel_rows
+            .iter()
+            .find(|r| r["control"] == control && r["condition"] == cond && r["method"] == m)
+            .unwrap()[key]["median"]
+            .as_f64()
+            .unwrap()
+    };
+    assert_eq!(
+        rel_cell("zero mask", "clean", "sim-only", "controlled"),
+        0.0
+    );
+    assert_eq!(
+        rel_cell("zero mask", "clean", "dual", "recorded"),
+        overall_median(tables, "iou", "no smoke", "dual")
+    );
+    assert!(
+        rel_cell("shuffled mask", "clean", "sim-only", "controlled")
+            < rel_cell("shuffled mask", "clean", "sim-only", "recorded")
+    );
+    assert!(md.contains("## Mask reliance"), "{md}");
+
+    // summary.json: the seed, the medians by condition (as the table), the reliance rows, the noise levels.
+    let sj: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(sj["seeds"], serde_json::json!([5]));
+    let seed0 = &sj["per_seed"][0];
+    assert_eq!(seed0["seed"], 5);
+    assert_eq!(
+        seed0["clean"]["dual"].as_f64().unwrap(),
+        100.0 * overall_median(tables, "iou", "no smoke", "dual")
+    );
+    assert_eq!(seed0["zero_mask"]["clean"]["sim-only"], 0.0);
+    assert_eq!(sj["oracle"]["clean"].as_f64().unwrap(), 100.0 * oracle);
+    assert!(seed0["noise_mm"]["5"]["smoke"]["dual"].is_number(), "{sj}");
+    assert!(sj["verdict"]["clean"]["every_seed"].is_boolean());
 
     // At 0 mm the noise study's renderer reproduces the dataset's simulated masks exactly.
     let again = kinseg::perturbed_simulation(test[0], 0.0, 5).unwrap();

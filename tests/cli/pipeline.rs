@@ -140,7 +140,7 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
     let test: Vec<_> = ds.split(Split::Test).collect();
     assert!(!test.is_empty());
 
-    let methods: Vec<Box<dyn Segmenter>> = vec![Box::new(mask_echo()), Box::new(SimOnly)];
+    let methods: Vec<Box<dyn Segmenter>> = vec![Box::new(mask_echo()), Box::new(SimOnly::native())];
     let metrics: Vec<Box<dyn Metric + Send + Sync>> =
         vec![Box::new(Agreement), metric_by_name("iou").unwrap()];
     let mut exp = Experiment {
@@ -152,14 +152,15 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
         }),
         threshold: Threshold::new(0.3).unwrap(),
         batch: 2,
-        reference: Some("sim-only".into()),
+        reference: Some("sim-only (native)".into()),
         overlays: false,
         only: None,
+        oracle: None,
     };
     let outcome = exp.run(&data, &test, &SimulationFiles, &|_| {}).unwrap();
     let agreement = outcome.report("agreement").unwrap();
     let iou = outcome.report("iou").unwrap();
-    assert_eq!(iou.method_names(), ["mask-echo", "sim-only"]);
+    assert_eq!(iou.method_names(), ["mask-echo", "sim-only (native)"]);
 
     // Every frame, clean then smoky (the echo ignores the frame, so both conditions score the same).
     let mut expected_iou = Vec::new();
@@ -176,7 +177,7 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
         }
     }
     assert_eq!(iou.frames().len(), expected_iou.len());
-    for name in ["mask-echo", "sim-only"] {
+    for name in ["mask-echo", "sim-only (native)"] {
         assert_eq!(iou.scores(name).unwrap(), expected_iou.as_slice(), "{name}");
         assert_eq!(
             agreement.scores(name).unwrap(),
@@ -205,7 +206,7 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
     let methods: Vec<&str> = exp.methods.iter().map(|m| m.name()).collect();
     assert_eq!(
         methods,
-        ["mask-echo", "sim-only"],
+        ["mask-echo", "sim-only (native)"],
         "the methods come back in order"
     );
     assert_eq!(exp.metrics.len(), 2, "the metrics come back");
@@ -223,6 +224,6 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
         cell(0.0, "mask-echo"),
         kinseg_metrics::Summary::of(clean).unwrap().median
     );
-    assert_eq!(cell(3.0, "mask-echo"), cell(3.0, "sim-only"));
-    assert!(cell(3.0, "sim-only") < cell(0.0, "sim-only"));
+    assert_eq!(cell(3.0, "mask-echo"), cell(3.0, "sim-only (native)"));
+    assert!(cell(3.0, "sim-only (native)") < cell(0.0, "sim-only (native)"));
 }

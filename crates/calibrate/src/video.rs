@@ -7,9 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use image::GrayImage;
-use kinseg_data::{
-    load_ground_truth, read_gray, FrameRecord, Preprocess, RenderedSimulation, Video,
-};
+use kinseg_data::{load_ground_truth, read_gray, FrameRecord, RenderedSimulation, Video};
 use kinseg_kinematics::{KinematicSource, Rig};
 use kinseg_render::{
     psm_arms, Camera, MaskRenderer, RasterOptions, Rasteriser, RenderTarget, Scene, SceneBuilder,
@@ -61,7 +59,7 @@ impl TargetSource {
                 for rec in &video.frames {
                     masks.push(read_gray(&prediction_file(dir, video, rec)?)?);
                 }
-                Ok((masks, prediction_region(video.frame_size)))
+                Ok((masks, prediction_region(video)))
             }
         }
     }
@@ -81,11 +79,11 @@ pub fn prediction_file(dir: &Path, video: &Video, rec: &FrameRecord) -> Result<P
     Ok(path)
 }
 
-/// The region of a `size` frame a network's prediction covers (x, y, width, height): the preprocessing crop.
-pub fn prediction_region(size: (u32, u32)) -> PixelRect {
-    match Preprocess::for_frame_size(size.0, size.1).crop {
+/// The region of `video`'s frames a network's prediction covers (x, y, width, height): the video's crop.
+pub fn prediction_region(video: &Video) -> PixelRect {
+    match video.crop {
         Some(c) => (c.x, c.y, c.width, c.height),
-        None => (0, 0, size.0, size.1),
+        None => (0, 0, video.frame_size.0, video.frame_size.1),
     }
 }
 

@@ -559,6 +559,7 @@ fn open_layout(
                 rig: None,
                 camera: None,
                 frame_size: size.unwrap_or((0, 0)),
+                crop: size.and_then(|(w, h)| crate::Preprocess::for_frame_size(w, h).crop),
             });
         }
     }

@@ -652,6 +652,8 @@ fn ingest_into(
         name: options.video.clone(),
         frame_width: Some(frame_size.0),
         frame_height: Some(frame_size.1),
+        // A real recording: its frames' own rule (the dVRK SD crop for 720×576).
+        crop: crate::CropRule::Auto,
         videos: vec![VideoEntry {
             name: options.video.clone(),
             split: options.split,

@@ -3,6 +3,7 @@
 
 #![warn(missing_docs)]
 
+pub mod augment;
 pub mod endovis;
 pub mod error;
 pub mod ingest;
@@ -14,6 +15,7 @@ pub mod smoke;
 pub mod synth;
 pub mod truth;
 
+pub use augment::{corrupt_frame, perturb_mask, KinematicJitter, Recipe};
 pub use endovis::{
     open_endovis2017, open_endovis2018, read_endovis2018_tool_colours, DatasetFormat, EndoVisSplit,
     ENDOVIS2018_TOOL_CLASSES,
@@ -24,10 +26,10 @@ pub use manifest::{
     load_ground_truth, natural_cmp, read_gray, read_rgb, Dataset, FrameRecord, KinematicsFiles,
     LabelEncoding, Manifest, Split, Video, VideoEntry,
 };
-pub use preprocess::{Crop, Preprocess, DVRK_SD_CROP, ENDOVIS_CROP};
+pub use preprocess::{Crop, CropRule, Preprocess, DVRK_SD_CROP, ENDOVIS_CROP};
 pub use sim_masks::{
-    RecordedKinematics, RenderedSimulation, RendererFactory, SimMaskSource, SimMasks,
-    SimulationFiles, VideoKinematics,
+    ControlledMasks, MaskControl, RecordedKinematics, RenderedSimulation, RendererFactory,
+    SimMaskSource, SimMasks, SimulationFiles, VideoKinematics,
 };
 pub use smoke::{
     add_smoke, blend_smoke, cubic_upsample_into, fbm_noise, frame_seed, DEFAULT_ALPHA,

@@ -15,6 +15,8 @@
 //! name = "my-dvrk-data"
 //! frame_width = 720            # optional: every frame must have this size
 //! frame_height = 576
+//! crop = "none"                # optional: what the networks see of each frame (auto | none | dvrk-sd |
+//!                              # endovis-2017 | { x, y, width, height }); auto (by frame size) when absent
 //! [[videos]]
 //! name = "video01"
 //! split = "train"              # train | val | test
@@ -44,6 +46,11 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
 use crate::error::DataError;
+use crate::preprocess::{Crop, CropRule, Preprocess};
+
+fn is_auto(rule: &CropRule) -> bool {
+    *rule == CropRule::Auto
+}
 
 /// Which part of the experiment a video belongs to. Splits are by whole videos, never by frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -174,6 +181,9 @@ pub struct Manifest {
     /// Expected frame height (px).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frame_height: Option<u32>,
+    /// What the networks see of each frame, and what is scored ([`CropRule`]; by frame size when absent).
+    #[serde(default, skip_serializing_if = "is_auto")]
+    pub crop: CropRule,
     /// The videos.
     pub videos: Vec<VideoEntry>,
 }
@@ -221,6 +231,20 @@ pub struct Video {
     pub camera: Option<PathBuf>,
     /// Frame size (width, height).
     pub frame_size: (u32, u32),
+    /// The part of each frame the networks see and the methods are scored on (`None`: the whole frame),
+    /// resolved from the manifest's [`CropRule`] for the frame size.
+    pub crop: Option<Crop>,
+}
+
+impl Video {
+    /// This video's preprocessing to `height_px × width_px`: its crop, then the resize.
+    pub fn preprocess(&self, height_px: u32, width_px: u32) -> Preprocess {
+        Preprocess {
+            crop: self.crop,
+            height: height_px,
+            width: width_px,
+        }
+    }
 }
 
 /// A validated dataset.
@@ -471,6 +495,20 @@ fn resolve_video(
             ));
         }
     }
+    let frame_size = video_size.unwrap_or((0, 0));
+    let crop = manifest.crop.resolve(frame_size.0, frame_size.1);
+    if let Some(c) = crop {
+        let fits = c.width > 0
+            && c.height > 0
+            && c.x.checked_add(c.width).is_some_and(|r| r <= frame_size.0)
+            && c.y.checked_add(c.height).is_some_and(|b| b <= frame_size.1);
+        if !fits && frame_size != (0, 0) {
+            problems.push(format!(
+                "video {}: crop {} does not fit its {}×{} frames",
+                e.name, manifest.crop, frame_size.0, frame_size.1
+            ));
+        }
+    }
     (problems.len() == before).then(|| Video {
         name: e.name.clone(),
         split: e.split,
@@ -478,7 +516,8 @@ fn resolve_video(
         kinematics,
         rig,
         camera,
-        frame_size: video_size.unwrap_or((0, 0)),
+        frame_size,
+        crop,
     })
 }
 

@@ -50,6 +50,89 @@ pub const ENDOVIS_CROP: Crop = Crop {
     height: 1024,
 };
 
+/// How a dataset says which part of its frames the networks see (the manifest's `crop`): the frames' own rule
+/// for their size (the default), the whole frame, or a rectangle.
+///
+/// In the manifest: `crop = "auto"` (the default when absent: [`Preprocess::for_frame_size`]), `crop = "none"`
+/// (the whole frame: synthetic frames have no side artefacts), `crop = "dvrk-sd"`, `crop = "endovis-2017"`, or
+/// `crop = { x = 36, y = 29, width = 648, height = 518 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CropRule {
+    /// By frame size ([`Preprocess::for_frame_size`]): the dVRK SD crop for 720×576, EndoVis's for 1920×1080.
+    #[default]
+    Auto,
+    /// The whole frame.
+    None,
+    /// This rectangle.
+    Rect(Crop),
+}
+
+impl CropRule {
+    /// The crop for a frame of `width × height` (`None`: the whole frame).
+    pub fn resolve(self, width: u32, height: u32) -> Option<Crop> {
+        match self {
+            Self::Auto => Preprocess::for_frame_size(width, height).crop,
+            Self::None => None,
+            Self::Rect(c) => Some(c),
+        }
+    }
+}
+
+impl std::str::FromStr for CropRule {
+    type Err = DataError;
+    fn from_str(s: &str) -> Result<Self, DataError> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "none" => Ok(Self::None),
+            "dvrk-sd" => Ok(Self::Rect(DVRK_SD_CROP)),
+            "endovis-2017" => Ok(Self::Rect(ENDOVIS_CROP)),
+            other => Err(DataError::Invalid(format!(
+                "unknown crop {other:?}; expected auto, none, dvrk-sd, endovis-2017 or {{ x, y, width, height }}"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for CropRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Auto => f.write_str("auto"),
+            Self::None => f.write_str("none"),
+            Self::Rect(c) if *c == DVRK_SD_CROP => f.write_str("dvrk-sd"),
+            Self::Rect(c) if *c == ENDOVIS_CROP => f.write_str("endovis-2017"),
+            Self::Rect(c) => write!(f, "{}×{} at ({}, {})", c.width, c.height, c.x, c.y),
+        }
+    }
+}
+
+/// The manifest's spelling: a name, or a table.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum CropRuleRepr {
+    Name(String),
+    Rect(Crop),
+}
+
+impl Serialize for CropRule {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Rect(c) if *c != DVRK_SD_CROP && *c != ENDOVIS_CROP => {
+                CropRuleRepr::Rect(*c).serialize(s)
+            }
+            other => CropRuleRepr::Name(other.to_string()).serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for CropRule {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match CropRuleRepr::deserialize(d)? {
+            CropRuleRepr::Name(n) => n.parse().map_err(serde::de::Error::custom),
+            CropRuleRepr::Rect(c) => Ok(Self::Rect(c)),
+        }
+    }
+}
+
 impl Default for Preprocess {
     fn default() -> Self {
         Self {
@@ -72,6 +155,15 @@ impl Preprocess {
         Self {
             crop,
             ..Self::default()
+        }
+    }
+
+    /// The preprocessing of a frame of `width × height` under `rule`, output `height_px × width_px`.
+    pub fn with_rule(rule: CropRule, frame: (u32, u32), height_px: u32, width_px: u32) -> Self {
+        Self {
+            crop: rule.resolve(frame.0, frame.1),
+            height: height_px,
+            width: width_px,
         }
     }
 

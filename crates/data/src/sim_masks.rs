@@ -51,6 +51,94 @@ fn check_range(video: &Video, frames: &Range<usize>, num_frames: usize) -> Resul
     Ok(())
 }
 
+/// A control of how much a method relies on its simulated masks: another source's masks, blanked or given to
+/// the wrong frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MaskControl {
+    /// Every mask all zero (no tool anywhere).
+    Zero,
+    /// Frame `i` of a video of `n` frames gets the mask of frame `(i + ⌊n/2⌋) mod n`: a real mask of the same
+    /// video, half the video away in time (the negative control: the mask's shape is plausible, its place is
+    /// not this frame's).
+    Shuffled,
+}
+
+impl MaskControl {
+    /// "zero mask" or "shuffled mask".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Zero => "zero mask",
+            Self::Shuffled => "shuffled mask",
+        }
+    }
+}
+
+/// The masks of `inner` under a [`MaskControl`].
+pub struct ControlledMasks<'s> {
+    /// The source of the real masks.
+    pub inner: &'s dyn SimMaskSource,
+    /// What is done to them.
+    pub control: MaskControl,
+}
+
+struct Controlled<'a> {
+    inner: Box<dyn SimMasks + 'a>,
+    control: MaskControl,
+    one: Vec<GrayImage>,
+    video: &'a Video,
+}
+
+impl SimMasks for Controlled<'_> {
+    fn num_frames(&self) -> usize {
+        self.inner.num_frames()
+    }
+
+    fn masks_into(
+        &mut self,
+        frames: Range<usize>,
+        out: &mut Vec<GrayImage>,
+    ) -> Result<(), DataError> {
+        let n = self.num_frames();
+        check_range(self.video, &frames, n)?;
+        match self.control {
+            MaskControl::Zero => {
+                self.inner.masks_into(frames, out)?;
+                for m in out.iter_mut() {
+                    m.pixels_mut().for_each(|p| p.0[0] = 0);
+                }
+            }
+            MaskControl::Shuffled => {
+                out.clear();
+                for i in frames {
+                    let j = (i + n / 2) % n;
+                    self.inner.masks_into(j..j + 1, &mut self.one)?;
+                    out.append(&mut self.one);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Debug for ControlledMasks<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ControlledMasks")
+            .field("control", &self.control)
+            .finish_non_exhaustive()
+    }
+}
+
+impl SimMaskSource for ControlledMasks<'_> {
+    fn for_video<'a>(&'a self, video: &'a Video) -> Result<Box<dyn SimMasks + 'a>, DataError> {
+        Ok(Box::new(Controlled {
+            inner: self.inner.for_video(video)?,
+            control: self.control,
+            one: Vec::new(),
+            video,
+        }))
+    }
+}
+
 /// The dataset's `simulation/` files (each frame's [`crate::FrameRecord::simulation`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SimulationFiles;

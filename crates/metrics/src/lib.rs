@@ -39,15 +39,19 @@ pub use confusion::{Confusion, Threshold};
 pub use error::{MetricsError, PairProblem, Result};
 pub use eval::{eval_metrics, evaluate_dirs, Evaluation, FrameEval, MetricSummaries, EVAL_METRICS};
 pub use io::{natural_cmp, write_atomic};
-pub use lines::{line_plot_image, line_plot_svg, write_line_plot, Curve, LinePlotOptions};
+pub use lines::{
+    line_plot_image, line_plot_svg, write_line_plot, Curve, CurveStyle, LinePlotOptions, Panel,
+};
 pub use metric::{
     metric_by_name, metrics_by_name, score_all, standard_metrics, Dice, Iou, Metric, Precision,
     Recall, METRIC_NAMES,
 };
-pub use overlay::{mask_outline, overlay, write_overlay, OverlayLayer, OverlayOptions};
+pub use overlay::{
+    mask_outline, overlay, overlay_grid, write_overlay, GridOptions, OverlayLayer, OverlayOptions,
+};
 pub use plot::{
-    box_plot_image, box_plot_svg, encode_png, write_box_plot, write_png, BoxPlotOptions, BoxStats,
-    PALETTE,
+    box_plot_image, box_plot_svg, encode_png, method_colour, write_box_plot, write_png,
+    BoxPlotOptions, BoxStats, PALETTE,
 };
 pub use report::{
     format_median_iqr, format_p, Cell, FrameInfo, Group, Report, Row, Section, Subset, Table,

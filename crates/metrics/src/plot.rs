@@ -17,7 +17,8 @@ use crate::io::write_atomic;
 use crate::report::{Report, Subset};
 use crate::stats::{median_sorted, quantile_sorted};
 
-/// Tableau 10, the default method colours.
+/// Tableau 10, the default method colours: method `i` (its column in the report) gets
+/// [`method_colour`]`(i)`.
 pub const PALETTE: [Rgb<u8>; 10] = [
     Rgb([31, 119, 180]),
     Rgb([255, 127, 14]),
@@ -30,6 +31,12 @@ pub const PALETTE: [Rgb<u8>; 10] = [
     Rgb([188, 189, 34]),
     Rgb([23, 190, 207]),
 ];
+
+/// The colour of the method in column `index` of a report, in every figure (box plots, line plots):
+/// [`PALETTE`], cycled.
+pub fn method_colour(index: usize) -> Rgb<u8> {
+    PALETTE[index % PALETTE.len()]
+}
 
 /// The font family name the embedded font is registered under (plotters' default family).
 pub(crate) const FONT: &str = "sans-serif";
@@ -98,9 +105,9 @@ pub struct BoxPlotOptions {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// Title; `None` uses "<metric> (%), <subset label>".
+    /// Title; `None` uses `"<metric> (%), <subset label>"`.
     pub title: Option<String>,
-    /// Method colours in column order, cycled; empty uses [`PALETTE`].
+    /// Method colours in column order, cycled; empty uses [`method_colour`] (the colours of every figure).
     pub colours: Vec<Rgb<u8>>,
     /// Whether to show outliers as small circles.
     pub outliers: bool,
@@ -158,14 +165,13 @@ fn plot_data(report: &Report, subset: &Subset, opts: &BoxPlotOptions) -> Result<
         }
         boxes.push(row);
     }
-    let palette: &[Rgb<u8>] = if opts.colours.is_empty() {
-        &PALETTE
-    } else {
-        &opts.colours
-    };
     let colours = (0..methods.len())
         .map(|m| {
-            let Rgb([r, g, b]) = palette[m % palette.len()];
+            let Rgb([r, g, b]) = if opts.colours.is_empty() {
+                method_colour(m)
+            } else {
+                opts.colours[m % opts.colours.len()]
+            };
             RGBColor(r, g, b)
         })
         .collect();
@@ -337,4 +343,18 @@ pub fn encode_png(img: &RgbImage) -> Result<Vec<u8>> {
 /// Writes an RGB image as PNG, atomically ([`kinseg_io::write_png`]).
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
     kinseg_io::write_png(path, img).map_err(MetricsError::from)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn method_colours_are_the_palette_cycled() {
+        for (i, &c) in PALETTE.iter().enumerate() {
+            assert_eq!(method_colour(i), c);
+            assert_eq!(method_colour(i + PALETTE.len()), c);
+        }
+        assert_eq!(method_colour(1), Rgb([255, 127, 14]));
+    }
 }

@@ -5,10 +5,12 @@
 //! The paper gives the sim branch's structure (7×7 stride-2 conv + BN + ReLU on the 1-channel mask, then four
 //! blocks that each concatenate the previous sim output with the RGB residual stage at the same resolution,
 //! then conv1×1 (doubling channels) → conv3×3 → conv3×3 stride 2, each + BN + ReLU) but neither channel widths
-//! nor the exact fusion. Every such choice is in [`DUAL`] (one place) and documented there.
+//! nor the exact fusion. Every such choice is in [`DUAL_PAPER`] (one place) and documented there. kinseg's
+//! default, [`DUAL`] ("dual"), adds a direct path from the mask to the output and a wider sim stem at small
+//! widths; the paper's stays selectable as "dual-paper".
 //!
 //! # Shapes
-//! Published widths ([`DUAL`]), input frame N×3×256×320 and mask N×1×256×320:
+//! Published widths ([`DUAL_PAPER`]), input frame N×3×256×320 and mask N×1×256×320:
 //!
 //! | tensor | shape |
 //! |---|---|
@@ -45,6 +47,12 @@ pub struct DualConfig {
     /// The RGB feature block i concatenates: 0 = the stem (before the max-pool; block 1 works at H/2, where
     /// ResNet has no residual stage yet), k = layer k. Block i's output is at half that resolution.
     pub rgb_inputs: [usize; 4],
+    /// At least this many sim-stem channels at any width (0: the width multiplier alone decides).
+    pub min_sim_stem: usize,
+    /// A direct path from the mask to the output: the logits are the decoder's plus `g · (2·mask − 1)`, `g` a
+    /// learned scalar (`mask_gain`, initialised to [`MASK_GAIN_INIT`]), so that the untrained network already
+    /// answers with the mask and the decoder learns a residual on top of it.
+    pub mask_residual: bool,
     /// Fusion: the deepest decoder input is `cat(layer4, block4)`; the AFM at H/16, H/8, H/4 takes
     /// `cat(layer3, block3)`, `cat(layer2, block2)`, `cat(layer1, block1)` through a 1×1 convolution (with bias)
     /// down to the decoder's channels. `true` is the only fusion implemented; kept as a field so that the
@@ -52,13 +60,29 @@ pub struct DualConfig {
     pub fuse_skips_from_both: bool,
 }
 
-/// The dual network's configuration (published widths; the width multiplier scales every count).
-pub const DUAL: DualConfig = DualConfig {
+/// The paper's dual network (published widths; the width multiplier scales every count): the
+/// architecture "dual-paper".
+pub const DUAL_PAPER: DualConfig = DualConfig {
     sim_stem: 64,
     sim_blocks: [128, 256, 512, 1024],
     rgb_inputs: [0, 1, 2, 3],
+    min_sim_stem: 0,
+    mask_residual: false,
     fuse_skips_from_both: true,
 };
+
+/// kinseg's default dual network ("dual"): the paper's, plus a direct path from the mask to the output and at
+/// least 16 sim-stem channels at any width. At the CPU preset's 1/8 width the paper's sim branch starts from
+/// 8 channels, and with no direct path a network trained briefly ignores a mask it has not yet learned to read.
+pub const DUAL: DualConfig = DualConfig {
+    min_sim_stem: 16,
+    mask_residual: true,
+    ..DUAL_PAPER
+};
+
+/// The initial mask gain of [`DualConfig::mask_residual`]: logits ±3 (probabilities 0.95 / 0.05) from the mask
+/// alone.
+pub const MASK_GAIN_INIT: f64 = 3.0;
 
 /// One sim block: conv1×1 → conv3×3 → conv3×3 stride 2, each + BN + ReLU. Keys `conv1.*`, `conv2.*`, `conv3.*`.
 #[derive(Debug, Clone)]
@@ -87,16 +111,23 @@ impl SimBlock {
 /// The dual-branch network (see the module docs and [`DUAL`]).
 #[derive(Debug, Clone)]
 pub struct DualNet {
+    cfg: DualConfig,
     encoder: ResNet50Encoder,
     sim_stem: ConvBnRelu,
     sim_blocks: Vec<SimBlock>,
     decoder: RasDecoder,
+    mask_gain: Option<Tensor>,
 }
 
 impl DualNet {
-    /// Builds under `vb`: `encoder.*` (torchvision ResNet-50 keys), `sim.stem.*`, `sim.blockK.*`, `decoder.*`.
+    /// Builds [`DUAL`] under `vb`: `encoder.*` (torchvision ResNet-50 keys), `sim.stem.*`, `sim.blockK.*`,
+    /// `decoder.*`, `mask_gain`.
     pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
-        let cfg = DUAL;
+        Self::with_config(DUAL, width, vb)
+    }
+
+    /// Builds the network of `cfg` (e.g. [`DUAL_PAPER`]) under `vb`.
+    pub fn with_config(cfg: DualConfig, width: Width, vb: VarBuilder) -> Result<Self> {
         let encoder = ResNet50Encoder::new(width, vb.pp("encoder"))?;
         let rgb = [
             encoder.stem_channels,
@@ -104,7 +135,7 @@ impl DualNet {
             encoder.layer_channels[1],
             encoder.layer_channels[2],
         ];
-        let sim_stem_c = width.ch(cfg.sim_stem);
+        let sim_stem_c = width.ch(cfg.sim_stem).max(cfg.min_sim_stem);
         let sim_stem = ConvBnRelu::new(1, sim_stem_c, 7, 2, 3, true, vb.pp("sim.stem"))?;
         let mut prev = sim_stem_c;
         let mut sim_blocks = Vec::with_capacity(4);
@@ -126,11 +157,18 @@ impl DualNet {
             [l3 + sim_c[2], l2 + sim_c[1], l1 + sim_c[0]],
             vb.pp("decoder"),
         )?;
+        let mask_gain = if cfg.mask_residual {
+            Some(vb.get_with_hints(1, "mask_gain", candle_nn::Init::Const(MASK_GAIN_INIT))?)
+        } else {
+            None
+        };
         Ok(Self {
+            cfg,
             encoder,
             sim_stem,
             sim_blocks,
             decoder,
+            mask_gain,
         })
     }
 
@@ -154,7 +192,7 @@ impl DualNet {
         let mut s = self.sim_stem.forward_t(sim, train)?;
         let mut outs = Vec::with_capacity(4);
         for (i, block) in self.sim_blocks.iter().enumerate() {
-            let input = Tensor::cat(&[&s, rgb[DUAL.rgb_inputs[i]]], 1)?;
+            let input = Tensor::cat(&[&s, rgb[self.cfg.rgb_inputs[i]]], 1)?;
             s = block.forward_t(&input, train)?;
             outs.push(s.clone());
         }
@@ -163,7 +201,11 @@ impl DualNet {
         let k3 = Tensor::cat(&[e3, &outs[2]], 1)?;
         let k2 = Tensor::cat(&[e2, &outs[1]], 1)?;
         let k1 = Tensor::cat(&[e1, &outs[0]], 1)?;
-        self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)
+        let logits = self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)?;
+        match &self.mask_gain {
+            Some(g) => Ok(logits.add(&sim.affine(2.0, -1.0)?.broadcast_mul(g)?)?),
+            None => Ok(logits),
+        }
     }
 }
 
@@ -180,13 +222,33 @@ impl NetModule for DualNet {
     }
 }
 
-/// The dual network's [`Architecture`] ("dual").
-#[derive(Debug, Clone, Copy, Default)]
-pub struct DualArch;
+/// The dual network's [`Architecture`]: "dual" ([`DUAL`], [`DualArch::DEFAULT`]) or "dual-paper"
+/// ([`DUAL_PAPER`], [`DualArch::PAPER`]).
+#[derive(Debug, Clone, Copy)]
+pub struct DualArch {
+    paper: bool,
+}
+
+impl DualArch {
+    /// kinseg's dual network, "dual".
+    pub const DEFAULT: Self = Self { paper: false };
+    /// The paper's, "dual-paper".
+    pub const PAPER: Self = Self { paper: true };
+}
+
+impl Default for DualArch {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
 
 impl Architecture for DualArch {
     fn name(&self) -> &'static str {
-        "dual"
+        if self.paper {
+            "dual-paper"
+        } else {
+            "dual"
+        }
     }
 
     fn needs_sim_mask(&self) -> bool {
@@ -208,6 +270,7 @@ impl Architecture for DualArch {
     }
 
     fn build(&self, width: Width, vb: VarBuilder) -> Result<Box<dyn NetModule>> {
-        Ok(Box::new(DualNet::new(width, vb)?))
+        let cfg = if self.paper { DUAL_PAPER } else { DUAL };
+        Ok(Box::new(DualNet::with_config(cfg, width, vb)?))
     }
 }

@@ -50,6 +50,7 @@ pub use net::{default_device, frames_to_tensor, masks_to_tensor, Network};
 pub use registry::{architectures, ModelKind, ARCHITECTURES};
 pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
 pub use train::{
-    available_memory_bytes, check_memory, estimate_training_bytes, load_split, train, train_with,
-    validate, EncoderInit, Sample, TrainConfig, TrainEvent, TrainSummary,
+    available_memory_bytes, check_memory, estimate_training_bytes, load_split,
+    load_split_with_variants, train, train_with, validate, EncoderInit, Sample, TrainConfig,
+    TrainEvent, TrainSummary,
 };

@@ -14,7 +14,12 @@ use crate::rasnet::RasNetArch;
 use crate::ternausnet::TernausNet11Arch;
 
 /// Every network the CLI and checkpoints know by name, in the order they are listed to users.
-pub static ARCHITECTURES: &[&dyn Architecture] = &[&TernausNet11Arch, &RasNetArch, &DualArch];
+pub static ARCHITECTURES: &[&dyn Architecture] = &[
+    &TernausNet11Arch,
+    &RasNetArch,
+    &DualArch::DEFAULT,
+    &DualArch::PAPER,
+];
 
 /// The registered networks ([`ARCHITECTURES`]).
 pub fn architectures() -> &'static [&'static dyn Architecture] {
@@ -32,7 +37,9 @@ impl ModelKind {
     /// RASNet (ResNet-50, attention fusion decoder), frames only.
     pub const RASNET: Self = Self(&RasNetArch);
     /// The paper's dual-branch network: frames and simulated masks.
-    pub const DUAL: Self = Self(&DualArch);
+    pub const DUAL: Self = Self(&DualArch::DEFAULT);
+    /// The paper's dual network, without the mask path ("dual-paper").
+    pub const DUAL_PAPER: Self = Self(&DualArch::PAPER);
 
     /// The handle of `arch` (registered or not).
     pub const fn of(arch: &'static dyn Architecture) -> Self {
@@ -114,7 +121,7 @@ impl fmt::Display for ModelKind {
     }
 }
 
-/// The registry's names, for messages: "ternausnet11, rasnet or dual".
+/// The registry's names, for messages: "ternausnet11, rasnet, dual or dual-paper".
 pub(crate) fn registered_names() -> String {
     let names: Vec<&str> = ARCHITECTURES.iter().map(|a| a.name()).collect();
     match names.split_last() {

@@ -132,22 +132,44 @@ fn check_sims(frames: &[RgbImage], sims: &[GrayImage]) -> Result<()> {
     Ok(())
 }
 
-/// The non-learned baseline: the simulated mask itself is the prediction (255 → 1, 0 → 0).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct SimOnly;
+/// The non-learned baseline: the simulated mask itself is the prediction (255 → 1, 0 → 0), either at the
+/// frames' native size ([`SimOnly::native`]) or, like a network, cropped and resized to an input size and back
+/// ([`SimOnly::at`]: the same path as the networks, so that no method is scored on pixels another cannot see).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SimOnly {
+    input_size: Option<(u32, u32)>,
+}
+
+impl SimOnly {
+    /// At the frames' native size.
+    pub fn native() -> Self {
+        Self { input_size: None }
+    }
+
+    /// At the input size `height × width` (px), the networks' path.
+    pub fn at(height: u32, width: u32) -> Self {
+        Self {
+            input_size: Some((height, width)),
+        }
+    }
+}
 
 impl Segmenter for SimOnly {
+    /// "sim-only" at an input size, "sim-only (native)" at the frames' size.
     fn name(&self) -> &str {
-        "sim-only"
+        match self.input_size {
+            Some(_) => "sim-only",
+            None => "sim-only (native)",
+        }
     }
 
     fn needs_sim_mask(&self) -> bool {
         true
     }
 
-    /// `None`: the simulated masks are used at their native size.
+    /// The input size of [`SimOnly::at`]; `None` for [`SimOnly::native`].
     fn input_size(&self) -> Option<(u32, u32)> {
-        None
+        self.input_size
     }
 
     fn predict(

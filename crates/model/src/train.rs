@@ -14,7 +14,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use image::{imageops, GrayImage, RgbImage};
-use kinseg_data::{load_ground_truth, read_gray, read_rgb, Dataset, Preprocess, Split};
+use kinseg_data::{
+    corrupt_frame, frame_seed, load_ground_truth, perturb_mask, read_gray, read_rgb, Dataset,
+    KinematicJitter, Recipe, RenderedSimulation, SimMaskSource, Split,
+};
 use kinseg_metrics::{Confusion, Threshold};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -41,10 +44,13 @@ pub struct Sample {
     pub mask: GrayImage,
     /// Simulated mask (0/255) at the input size, when the dataset has one.
     pub sim: Option<GrayImage>,
+    /// The same frame's simulated mask rendered again from perturbed kinematics ([`KinematicJitter`]), at the
+    /// input size: the training recipe's misaligned masks ([`load_split_with_variants`]). Empty otherwise.
+    pub sim_variants: Vec<GrayImage>,
 }
 
 /// Reads and preprocesses every frame of `split` to `height`×`width` (frames Catmull–Rom, masks nearest,
-/// each video's crop from `Preprocess::for_frame_size`).
+/// each video's crop, [`kinseg_data::Video::crop`]).
 pub fn load_split(
     ds: &Dataset,
     split: Split,
@@ -52,14 +58,43 @@ pub fn load_split(
     width: u32,
     need_sim: bool,
 ) -> Result<Vec<Sample>> {
+    load_split_with_variants(ds, split, height, width, need_sim, 0, 0)
+}
+
+/// [`load_split`], and with `need_sim` each video with kinematics, a rig and a camera also rendered again
+/// `variants` times with [`KinematicJitter`] draws `0..variants` of `seed` (the default rasteriser at the
+/// frames' size, then the same crop and resize), into [`Sample::sim_variants`].
+pub fn load_split_with_variants(
+    ds: &Dataset,
+    split: Split,
+    height: u32,
+    width: u32,
+    need_sim: bool,
+    variants: u32,
+    seed: u64,
+) -> Result<Vec<Sample>> {
     let mut out = Vec::new();
     for video in ds.split(split) {
-        let pre = Preprocess {
-            height,
-            width,
-            ..Preprocess::for_frame_size(video.frame_size.0, video.frame_size.1)
-        };
-        for rec in &video.frames {
+        let pre = video.preprocess(height, width);
+        let rerender = need_sim
+            && variants > 0
+            && video.kinematics.is_some()
+            && video.rig.is_some()
+            && video.camera.is_some();
+        let mut per_frame: Vec<Vec<GrayImage>> = vec![Vec::new(); video.frames.len()];
+        if rerender {
+            for v in 0..variants {
+                let source =
+                    RenderedSimulation::new().with_adjustment(KinematicJitter::new(seed, v));
+                let mut masks = source.for_video(video)?;
+                let mut full = Vec::new();
+                masks.masks_into(0..video.frames.len(), &mut full)?;
+                for (slot, m) in per_frame.iter_mut().zip(&full) {
+                    slot.push(pre.mask(m)?);
+                }
+            }
+        }
+        for (rec, sim_variants) in video.frames.iter().zip(per_frame) {
             let frame = pre.frame(&read_rgb(&rec.frame)?)?;
             let mask = pre.mask(&load_ground_truth(rec)?)?;
             let sim = match (&rec.simulation, need_sim) {
@@ -72,7 +107,12 @@ pub fn load_split(
                 }
                 (None, false) => None,
             };
-            out.push(Sample { frame, mask, sim });
+            out.push(Sample {
+                frame,
+                mask,
+                sim,
+                sim_variants,
+            });
         }
     }
     Ok(out)
@@ -105,6 +145,10 @@ pub struct TrainConfig {
     pub threshold: f64,
     /// Seed of the initial weights, the data order and the augmentation.
     pub seed: u64,
+    /// The training recipe ([`Recipe`]: corrupted frames, misaligned and dropped masks; `None`: flips only).
+    /// With a recipe, the best checkpoint is chosen on the validation frames plus a copy corrupted the same way
+    /// (seeded, the same every epoch).
+    pub recipe: Option<Recipe>,
 }
 
 impl Default for TrainConfig {
@@ -122,6 +166,7 @@ impl Default for TrainConfig {
             max_minutes: None,
             threshold: 0.3,
             seed: 0,
+            recipe: Some(Recipe::DEFAULT),
         }
     }
 }
@@ -320,6 +365,14 @@ pub fn train_with(
         opt.restore(state, path)?;
     }
     let threshold = Threshold::new(cfg.threshold)?;
+    if let Some(r) = &cfg.recipe {
+        r.check().map_err(ModelError::from)?;
+    }
+    // With a recipe, model selection also sees the validation frames corrupted the same way, drawn once.
+    let val_hard = match &cfg.recipe {
+        Some(r) => Some(corrupted_copy(val, r, cfg.seed)?),
+        None => None,
+    };
     let started = Instant::now();
     let mut stopped_by_time = false;
     let mut epochs_done = start_epoch;
@@ -340,6 +393,9 @@ pub fn train_with(
             steps: batches.len(),
         });
         let mut loss_sum = 0.0;
+        // The recipe's draws have their own stream, so that the order and flips are those of a run without it.
+        let mut aug_rng =
+            ChaCha8Rng::seed_from_u64(frame_seed(cfg.seed, &format!("recipe/{epoch}")));
         for (i, idx) in batches.iter().enumerate() {
             let mut frames = Vec::with_capacity(idx.len());
             let mut masks = Vec::with_capacity(idx.len());
@@ -351,11 +407,22 @@ pub fn train_with(
                 } else {
                     (false, false)
                 };
-                frames.push(flip(&s.frame, h, v));
-                masks.push(flip(&s.mask, h, v));
-                if let Some(sim) = &s.sim {
-                    sims.push(flip(sim, h, v));
+                match &cfg.recipe {
+                    Some(r) => {
+                        let (frame, sim) = recipe_sample(s, r, &mut aug_rng)?;
+                        frames.push(flip(&frame, h, v));
+                        if let Some(sim) = sim {
+                            sims.push(flip(&sim, h, v));
+                        }
+                    }
+                    None => {
+                        frames.push(flip(&s.frame, h, v));
+                        if let Some(sim) = &s.sim {
+                            sims.push(flip(sim, h, v));
+                        }
+                    }
                 }
+                masks.push(flip(&s.mask, h, v));
             }
             let x = frames_to_tensor(&frames, net.device())?;
             let g = masks_to_tensor(&masks, net.device())?;
@@ -391,7 +458,14 @@ pub fn train_with(
                 }
             }
         }
-        let val_iou = validate(&net, val, cfg.batch, threshold)?;
+        let val_iou = match &val_hard {
+            // The mean over the clean and the corrupted copy (the same number of frames each).
+            Some(hard) => {
+                0.5 * (validate(&net, val, cfg.batch, threshold)?
+                    + validate(&net, hard, cfg.batch, threshold)?)
+            }
+            None => validate(&net, val, cfg.batch, threshold)?,
+        };
         let improved = val_iou > best_iou;
         if improved {
             best_iou = val_iou;
@@ -483,6 +557,40 @@ fn batch_iou(
         + f64::from(g.sum_all()?.to_scalar::<f32>()?)
         - inter;
     Ok(if union == 0.0 { 1.0 } else { inter / union })
+}
+
+/// One training sample under `recipe`: the frame corrupted with [`Recipe::hard_fraction`], the simulated mask
+/// (when there is one) perturbed ([`perturb_mask`]).
+fn recipe_sample(
+    s: &Sample,
+    recipe: &Recipe,
+    rng: &mut ChaCha8Rng,
+) -> Result<(RgbImage, Option<GrayImage>)> {
+    let mut frame = s.frame.clone();
+    if rng.random_bool(recipe.hard_fraction) {
+        corrupt_frame(&mut frame, &s.mask, recipe, rng)?;
+    }
+    let sim = s
+        .sim
+        .as_ref()
+        .map(|m| perturb_mask(m, &s.sim_variants, recipe, rng));
+    Ok((frame, sim))
+}
+
+/// Every sample of `val` under `recipe`, drawn from a stream of `seed` alone: the corrupted validation copy.
+fn corrupted_copy(val: &[Sample], recipe: &Recipe, seed: u64) -> Result<Vec<Sample>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(frame_seed(seed, "recipe/validation"));
+    val.iter()
+        .map(|s| {
+            let (frame, sim) = recipe_sample(s, recipe, &mut rng)?;
+            Ok(Sample {
+                frame,
+                mask: s.mask.clone(),
+                sim,
+                sim_variants: Vec::new(),
+            })
+        })
+        .collect()
 }
 
 fn flip<P: image::Pixel + 'static>(

@@ -90,14 +90,14 @@ fn model_kind_names_parse_and_serialise_as_the_former_enum() {
     );
     let err = "unet".parse::<ModelKind>().unwrap_err().to_string();
     assert!(
-        err.contains("unknown model \"unet\"; expected ternausnet11, rasnet or dual"),
+        err.contains("unknown model \"unet\"; expected ternausnet11, rasnet, dual or dual-paper"),
         "{err}"
     );
     let names: Vec<&str> = kinseg_model::architectures()
         .iter()
         .map(|a| a.name())
         .collect();
-    assert_eq!(names, ["ternausnet11", "rasnet", "dual"]);
+    assert_eq!(names, ["ternausnet11", "rasnet", "dual", "dual-paper"]);
     assert!(ModelKind::DUAL.needs_sim_mask() && ModelKind::DUAL.has_batch_norm());
     assert!(!ModelKind::TERNAUSNET11.needs_sim_mask() && !ModelKind::TERNAUSNET11.has_batch_norm());
     assert!(!ModelKind::RASNET.needs_sim_mask() && ModelKind::RASNET.has_batch_norm());
@@ -135,6 +135,7 @@ fn bar_samples(n: usize, h: u32, w: u32) -> Vec<kinseg_model::Sample> {
                 frame,
                 mask,
                 sim: None,
+                sim_variants: Vec::new(),
             }
         })
         .collect()
@@ -210,7 +211,9 @@ fn segmenter_input_size_and_blanket_impls() {
     ));
     let net = net.with_input_size(64, 96).unwrap();
     assert_eq!(net.input_size(), Some((64, 96)));
-    assert_eq!(SimOnly.input_size(), None);
+    assert_eq!(SimOnly::native().input_size(), None);
+    assert_eq!(SimOnly::at(64, 96).input_size(), Some((64, 96)));
+    assert_eq!(SimOnly::at(64, 96).name(), "sim-only");
 
     fn describe<S: Segmenter>(s: S) -> (String, bool, Option<(u32, u32)>) {
         (s.name().to_string(), s.needs_sim_mask(), s.input_size())
@@ -219,8 +222,11 @@ fn segmenter_input_size_and_blanket_impls() {
         describe(&net),
         ("ternausnet11".to_string(), false, Some((64, 96)))
     );
-    let boxed: Box<dyn Segmenter> = Box::new(SimOnly);
-    assert_eq!(describe(boxed), ("sim-only".to_string(), true, None));
+    let boxed: Box<dyn Segmenter> = Box::new(SimOnly::native());
+    assert_eq!(
+        describe(boxed),
+        ("sim-only (native)".to_string(), true, None)
+    );
     let shared: Arc<dyn Segmenter> = Arc::new(net);
     assert_eq!(
         describe(shared.clone()),
@@ -228,7 +234,7 @@ fn segmenter_input_size_and_blanket_impls() {
     );
     // Through the blanket impl for `&S`, predict is the inner method's.
     let mask = GrayImage::from_fn(64, 64, |x, _| Luma([if x < 10 { 255 } else { 0 }]));
-    let by_ref: &SimOnly = &SimOnly;
+    let by_ref: &SimOnly = &SimOnly::native();
     let p =
         <&SimOnly as Segmenter>::predict(&by_ref, &[RgbImage::new(64, 64)], Some(&[mask])).unwrap();
     assert_eq!(
@@ -339,4 +345,76 @@ fn an_old_checkpoint_without_header_metadata_loads_from_its_sidecar() {
     std::fs::remove_file(dir.path().join("old.json")).unwrap();
     let err = kinseg_model::load_checkpoint(&path, None).unwrap_err();
     assert!(err.to_string().contains("old.json"), "{err}");
+}
+
+#[test]
+fn the_default_dual_answers_with_its_mask_before_training_and_the_papers_does_not() {
+    assert_eq!(ModelKind::DUAL_PAPER.as_str(), "dual-paper");
+    assert_eq!(
+        "dual-paper".parse::<ModelKind>().unwrap().as_str(),
+        "dual-paper"
+    );
+    let width = Width::new(0.125).unwrap();
+    // A bar mask on a textured frame; 64×64 input.
+    let mask = GrayImage::from_fn(64, 64, |x, y| {
+        Luma([if (20..36).contains(&x) && y > 8 {
+            255
+        } else {
+            0
+        }])
+    });
+    let frame = RgbImage::from_fn(64, 64, |x, y| {
+        Rgb([(x * 4) as u8, (y * 4) as u8, ((x + y) * 2) as u8])
+    });
+    let iou = |kind: ModelKind| {
+        let net = Network::new(kind, width, 0)
+            .unwrap()
+            .with_input_size(64, 64)
+            .unwrap();
+        let p = net
+            .predict(
+                std::slice::from_ref(&frame),
+                Some(std::slice::from_ref(&mask)),
+            )
+            .unwrap();
+        let (mut inter, mut union) = (0usize, 0usize);
+        for (a, b) in p[0].pixels().zip(mask.pixels()) {
+            let (a, b) = (a.0[0] >= 0.3, b.0[0] >= 128);
+            inter += usize::from(a && b);
+            union += usize::from(a || b);
+        }
+        inter as f64 / union as f64
+    };
+    // The mask path adds ±3 to the logits (probabilities 0.95 / 0.05) to a decoder output near 0 at
+    // initialisation: the untrained network's answer is its mask.
+    assert!(iou(ModelKind::DUAL) > 0.95, "{}", iou(ModelKind::DUAL));
+    assert!(
+        iou(ModelKind::DUAL_PAPER) < 0.8,
+        "{}",
+        iou(ModelKind::DUAL_PAPER)
+    );
+    // The gain is a learned scalar, initialised to 3; the paper's network has none. The sim stem has 16
+    // channels at 1/8 width (the paper's 64 · 1/8 = 8).
+    let vars = |kind| {
+        Network::new(kind, width, 0)
+            .unwrap()
+            .sorted_vars()
+            .unwrap()
+            .into_iter()
+            .map(|(k, v)| (k, v.as_tensor().clone()))
+            .collect::<HashMap<String, Tensor>>()
+    };
+    let dual = vars(ModelKind::DUAL);
+    let gain = dual.get("mask_gain").expect("mask_gain");
+    assert_eq!(gain.to_vec1::<f32>().unwrap(), vec![3.0]);
+    let stem = |v: &HashMap<String, Tensor>| {
+        v.iter()
+            .find(|(k, _)| k.starts_with("sim.stem") && k.ends_with("weight") && v[*k].rank() == 4)
+            .map(|(_, t)| t.dims()[0])
+            .unwrap()
+    };
+    assert_eq!(stem(&dual), 16);
+    let paper = vars(ModelKind::DUAL_PAPER);
+    assert!(!paper.contains_key("mask_gain"));
+    assert_eq!(stem(&paper), 8);
 }

@@ -369,6 +369,7 @@ fn toy_samples(n: usize, h: u32, w: u32, seed: u64) -> Vec<kinseg_model::Sample>
                 sim: Some(mask.clone()),
                 frame,
                 mask,
+                sim_variants: Vec::new(),
             }
         })
         .collect()
@@ -496,9 +497,9 @@ fn sim_only_returns_the_simulated_mask() {
     let s = toy_samples(2, 32, 32, 5);
     let frames: Vec<RgbImage> = s.iter().map(|s| s.frame.clone()).collect();
     let sims: Vec<GrayImage> = s.iter().map(|s| s.mask.clone()).collect();
-    let seg: Box<dyn Segmenter> = Box::new(SimOnly);
+    let seg: Box<dyn Segmenter> = Box::new(SimOnly::native());
     assert!(seg.needs_sim_mask());
-    assert_eq!(seg.name(), "sim-only");
+    assert_eq!(seg.name(), "sim-only (native)");
     let p = seg.predict(&frames, Some(&sims)).unwrap();
     for (p, m) in p.iter().zip(&sims) {
         for (a, b) in p.pixels().zip(m.pixels()) {

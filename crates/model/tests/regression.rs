@@ -158,9 +158,9 @@ fn rasnet_is_bit_identical() {
 }
 
 #[test]
-fn dual_is_bit_identical() {
+fn dual_paper_is_bit_identical() {
     check(
-        ModelKind::DUAL,
+        ModelKind::DUAL_PAPER,
         [
             0xf7c865f110423e87,
             0xfef92deeeab96e56,

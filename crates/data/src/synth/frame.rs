@@ -1,6 +1,13 @@
-//! One synthetic frame: the tools rendered at the true pose over the tissue (shading, highlights, blood,
-//! sensor noise), the same over the green screen and its ground-truth mask, and the simulated mask rendered
-//! from the recorded values.
+//! One synthetic frame: the tools rendered at the true pose over the tissue (shading in the video's tool look,
+//! highlights, blood, sensor noise), the same over the green screen and its ground-truth mask, and the simulated
+//! mask rendered from the recorded values.
+//!
+//! Tissue over a tool (training and validation frames, [`super::plan::TissueCover`]) is a blob in front of
+//! everything: the camera frame shows tissue there, and the green-screen frame shows the tool-free green capture
+//! there, as if the occluder had been keyed out with the background. So the ground truth holds only the tool
+//! pixels the camera sees, while the simulated mask, rendered from the kinematics alone, still shows the tool
+//! under the blob. (Painting the tissue into the green-screen frame instead would make the keyer call the blob
+//! tool and grow the ground truth.)
 
 use std::path::PathBuf;
 
@@ -41,8 +48,15 @@ pub(super) struct FrameResult {
     pub(super) tool_px: usize,
 }
 
-/// Shades tool pixels from depth (normals by finite differences) with a light at the camera.
-fn shade_tool(depth: &[f32], w: usize, h: usize, x: usize, y: usize, cam: &Camera) -> (f32, f32) {
+/// Shades tool pixels from depth (normals by finite differences) with a light at the camera: the diffuse factor
+/// and the specular term `(n·v)^shininess` (before its strength).
+fn shade_tool(
+    depth: &[f32],
+    (w, h): (usize, usize),
+    (x, y): (usize, usize),
+    cam: &Camera,
+    shininess: i32,
+) -> (f32, f32) {
     let i = y * w + x;
     let z = depth[i];
     let at = |xx: usize, yy: usize| {
@@ -68,7 +82,7 @@ fn shade_tool(depth: &[f32], w: usize, h: usize, x: usize, y: usize, cam: &Camer
     )
     .normalize();
     let ndotv = n.dot(&ray).abs();
-    (0.3 + 0.7 * ndotv, ndotv.powi(30))
+    (0.3 + 0.7 * ndotv, ndotv.powi(shininess))
 }
 
 /// What every frame of a video shares.
@@ -173,6 +187,15 @@ pub(super) fn render_frame(
                 .map(|[u, v]| (u as f32, v as f32))
         })
         .collect();
+    // Tissue in front of a tool, where the plan says so and a tool shows.
+    let cover = plan
+        .covers
+        .get(f)
+        .copied()
+        .flatten()
+        .and_then(|c| c.shape(&work.labels, &work.per_tool, w, h));
+    let (bx0, by0, bx1, by1) = cover.map_or((0, 0, 0, 0), |c| c.bounds(w, h));
+    let look = plan.look;
     let mut frame = RgbImage::new(cfg.width, cfg.height);
     let mut green = RgbImage::new(cfg.width, cfg.height);
     let noise_amp = cfg.sensor_noise;
@@ -183,14 +206,20 @@ pub(super) fn render_frame(
             let r2 = ((fx - cx).powi(2) + (fy - cy).powi(2)) / rmax2;
             let vignette = 1.0 - plan.light.1 * r2;
             let label = work.labels[i];
-            let (tissue_c, green_c) = if label != 0 {
-                let (diffuse, spec) = shade_tool(&work.depth, w, h, x, y, cam);
-                let base: [f32; 3] = if label == 10 {
-                    [38.0, 38.0, 42.0]
+            // The blob's normalised radius here (covered below 1).
+            let rho = match cover {
+                Some(c) if (bx0..bx1).contains(&x) && (by0..by1).contains(&y) => c.rho(fx, fy),
+                _ => f32::INFINITY,
+            };
+            let covered = rho < 1.0;
+            let (tissue_c, green_c) = if label != 0 && !covered {
+                let (diffuse, spec) = shade_tool(&work.depth, (w, h), (x, y), cam, look.shininess);
+                let (base, tint): ([f32; 3], [f32; 3]) = if label == 10 {
+                    ([38.0, 38.0, 42.0], look.shaft_tint)
                 } else {
-                    [170.0, 172.0, 176.0]
+                    ([170.0, 172.0, 176.0], look.metal_tint)
                 };
-                let mut c = base.map(|b| b * diffuse + 230.0 * spec);
+                let mut c = [0, 1, 2].map(|k| base[k] * tint[k] * diffuse + look.specular * spec);
                 if let Some(blood) = &plan.blood {
                     // Stains that follow the nearest tool tip.
                     if let Some(&(u, v)) = tips.iter().min_by(|a, b| {
@@ -210,14 +239,24 @@ pub(super) fn render_frame(
                 let spill = [c[0] * 0.95, c[1] * 0.95 + 18.0, c[2] * 0.95];
                 (lit, spill)
             } else {
-                let mut c = plan.tissue[i];
+                // The tissue behind, or the blob's own (the texture shifted).
+                let j = match cover {
+                    Some(c) if covered => ((y + c.shift_px.1) % h) * w + (x + c.shift_px.0) % w,
+                    _ => i,
+                };
+                let mut c = plan.tissue[j];
                 if let Some(blood) = &plan.blood {
-                    let b = blood[i];
+                    let b = blood[j];
                     if b > 0.7 {
                         c = lerp3(c, [95.0, 8.0, 12.0], ((b - 0.7) * 6.0).min(0.85));
                     }
                 }
                 let mut lit = c.map(|v| v * level * vignette);
+                if covered {
+                    // A bulge lit from the camera: brighter in the middle, darker at the rim.
+                    let bulge = 1.08 - 0.22 * rho * rho;
+                    lit = lit.map(|v| v * bulge);
+                }
                 for &(hx, hy, hr) in &highlights {
                     let d2 = ((fx - hx).powi(2) + (fy - hy).powi(2)) / (hr * hr);
                     if d2 < 9.0 {
@@ -236,7 +275,7 @@ pub(super) fn render_frame(
             }
             let gp = green.get_pixel_mut(x as u32, y as u32);
             for (c, (out, v)) in gp.0.iter_mut().zip(green_c).enumerate() {
-                let n = if label != 0 {
+                let n = if label != 0 && !covered {
                     noise_amp * hash_noise(frame_seed ^ 0x5555, base_i + c as u64)
                 } else {
                     0.0

@@ -119,6 +119,18 @@ pub fn generate(
     job: SynthJob,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<VideoSummary>, DataError> {
+    generate_with(out, cfg, job, progress, &|_| {})
+}
+
+/// [`generate`] with each video's plan passed through `adjust` before anything is written (tests render the
+/// same frames without their tissue covers this way).
+pub(super) fn generate_with(
+    out: &Path,
+    cfg: &SynthConfig,
+    job: SynthJob,
+    progress: &(dyn Fn() + Sync),
+    adjust: &dyn Fn(&mut VideoPlan),
+) -> Result<Vec<VideoSummary>, DataError> {
     if job.shard.count == 0 || job.shard.index >= job.shard.count {
         return Err(DataError::Invalid(format!(
             "shard {} of {}: expected 0 ≤ shard index < number of shards",
@@ -156,7 +168,8 @@ pub fn generate(
         if !job.shard.contains(v) {
             continue;
         }
-        let plan = plan_video(cfg, v, split, &*psm);
+        let mut plan = plan_video(cfg, v, split, &*psm);
+        adjust(&mut plan);
         let dir = out.join(&plan.name);
         let dirs = (
             dir.join("frames"),
@@ -293,6 +306,9 @@ pub fn generate(
         name: format!("kinseg synthetic dVRK (seed {})", cfg.seed),
         frame_width: Some(cfg.width),
         frame_height: Some(cfg.height),
+        // Rendered frames have no side artefacts: the networks see, and every method is scored on, the whole
+        // frame (the dVRK SD crop is for real recordings).
+        crop: crate::CropRule::None,
         videos: entries,
     };
     let text = toml::to_string_pretty(&manifest)

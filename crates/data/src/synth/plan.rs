@@ -1,6 +1,7 @@
 //! The plan of a synthetic dataset: what to generate ([`SynthConfig`]) and the seeded per-video choices drawn
 //! from it (the motions of both PSMs, the true rig's base errors, the recorded values' bias and noise, the
-//! lighting, the tissue).
+//! lighting, the tissue, and for training and validation videos the tools' look and the frames with tissue over a
+//! tool).
 
 use std::sync::Arc;
 
@@ -174,6 +175,204 @@ fn displacement(rng: &mut ChaCha8Rng, translation_m: f64, rotation_rad: f64) -> 
     Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_scaled_axis(r))
 }
 
+/// How a video's tools look: colour factors on the base colours and the specular highlight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ToolLook {
+    /// Per-channel factor (R, G, B) on the metal parts' (wrist, jaws) base colour.
+    pub(super) metal_tint: [f32; 3],
+    /// Per-channel factor (R, G, B) on the black shaft's base colour.
+    pub(super) shaft_tint: [f32; 3],
+    /// Peak of the specular highlight, 8-bit levels (added to every channel).
+    pub(super) specular: f32,
+    /// Phong exponent of the highlight: `(n·v)^shininess`, larger is a smaller, sharper highlight.
+    pub(super) shininess: i32,
+}
+
+impl ToolLook {
+    /// The look of every tool before training videos varied, and of every test video's tools: untinted grey metal
+    /// and black shaft, highlight 230 · (n·v)^30. Factors of exactly 1 keep the test frames bit for bit.
+    pub(super) const NEUTRAL: Self = Self {
+        metal_tint: [1.0; 3],
+        shaft_tint: [1.0; 3],
+        specular: 230.0,
+        shininess: 30,
+    };
+
+    /// A training or validation video's look: a lightness `l` and a warmth `t ∈ [−1, 1]` (cool blue-grey to warm
+    /// bronze-grey, never red: the red factor stays within 1.08 of the green one), and a gloss.
+    fn draw(rng: &mut ChaCha8Rng) -> Self {
+        let r = &LOOK_RANGES;
+        let mut between = |(lo, hi): (f32, f32)| lo + (hi - lo) * rng.random::<f32>();
+        let l = between(r.metal_lightness);
+        let t = between((-1.0, 1.0));
+        let s = between(r.shaft_lightness);
+        let specular = between(r.specular);
+        let (lo, hi) = r.shininess;
+        let shininess = rng.random_range(lo..=hi);
+        Self {
+            metal_tint: [
+                l * (1.0 + 0.08 * t),
+                l * (1.0 + 0.01 * t),
+                l * (1.0 - 0.12 * t),
+            ],
+            shaft_tint: [s * (1.0 + 0.05 * t), s, s * (1.0 - 0.08 * t)],
+            specular,
+            shininess,
+        }
+    }
+}
+
+/// The ranges a training or validation video's [`ToolLook`] is drawn from (uniformly).
+struct LookRanges {
+    /// Factor on the metal's lightness (0.65: dark, worn steel; 1.1: bright polish).
+    metal_lightness: (f32, f32),
+    /// Factor on the shaft's lightness (1 is the neutral near-black).
+    shaft_lightness: (f32, f32),
+    /// Peak of the highlight, 8-bit levels (neutral: 230).
+    specular: (f32, f32),
+    /// Phong exponent, inclusive (neutral: 30; 8 is a broad satin sheen, 60 a small sharp glint).
+    shininess: (i32, i32),
+}
+
+const LOOK_RANGES: LookRanges = LookRanges {
+    metal_lightness: (0.65, 1.1),
+    shaft_lightness: (0.8, 1.6),
+    specular: (110.0, 260.0),
+    shininess: (8, 60),
+};
+
+/// The fraction of training and validation frames in which tissue covers part of a tool.
+pub(super) const COVER_FRACTION: f64 = 0.25;
+
+/// A blob of tissue in front of a tool in one frame (training and validation videos only). Its place depends on
+/// where the tools are, so the frame renderer resolves it ([`TissueCover::shape`]); the plan holds the draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct TissueCover {
+    /// Picks the blob's anchor among the frame's tool pixels in row-major order: the ⌊pick · n⌋-th of n.
+    pub(super) pick: f64,
+    /// Radius as a fraction of the image's shorter side, before the cap by the tool's size.
+    pub(super) radius_frac: f32,
+    /// Centre = anchor + `offset · radius` (each component in ±0.35), so the blob often sits on a tool's edge
+    /// and always covers the anchor.
+    pub(super) offset: (f32, f32),
+    /// The outline's harmonics: radius × (1 + Σ a · sin(k θ + φ)) for k = 2, 3, 5, with Σ a ≤ 0.3.
+    pub(super) lobes: [(f32, f32); 3],
+    /// Where the blob's tissue is taken from: the video's tissue texture shifted by this fraction of the image,
+    /// so that the blob shows tissue but not a copy of what lies behind it.
+    pub(super) texture_shift: (f32, f32),
+}
+
+/// A resolved [`TissueCover`] in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct CoverShape {
+    /// Centre (px).
+    pub(super) centre: (f32, f32),
+    /// Base radius (px).
+    pub(super) radius_px: f32,
+    /// As [`TissueCover::lobes`].
+    pub(super) lobes: [(f32, f32); 3],
+    /// Texture shift (px).
+    pub(super) shift_px: (usize, usize),
+}
+
+impl CoverShape {
+    /// The blob's normalised radius at pixel centre `(x, y)`: below 1 inside.
+    pub(super) fn rho(&self, x: f32, y: f32) -> f32 {
+        let (dx, dy) = (x - self.centre.0, y - self.centre.1);
+        let theta = dy.atan2(dx);
+        let outline = self.radius_px
+            * (1.0
+                + self
+                    .lobes
+                    .iter()
+                    .zip([2.0f32, 3.0, 5.0])
+                    .map(|((a, p), k)| a * (k * theta + p).sin())
+                    .sum::<f32>());
+        (dx * dx + dy * dy).sqrt() / outline.max(1e-6)
+    }
+
+    /// The pixel bounding box `(x0, y0, x1, y1)` (exclusive ends) outside which no pixel is covered, clipped to
+    /// `w × h`.
+    pub(super) fn bounds(&self, w: usize, h: usize) -> (usize, usize, usize, usize) {
+        let reach = self.radius_px * 1.3 + 1.0;
+        let clip = |v: f32, n: usize| v.max(0.0).min(n as f32) as usize;
+        (
+            clip((self.centre.0 - reach).floor(), w),
+            clip((self.centre.1 - reach).floor(), h),
+            clip((self.centre.0 + reach).ceil() + 1.0, w),
+            clip((self.centre.1 + reach).ceil() + 1.0, h),
+        )
+    }
+}
+
+impl TissueCover {
+    fn draw(rng: &mut ChaCha8Rng) -> Self {
+        let pick = rng.random::<f64>();
+        let radius_frac = 0.05 + 0.07 * rng.random::<f32>();
+        let offset = (
+            0.7 * rng.random::<f32>() - 0.35,
+            0.7 * rng.random::<f32>() - 0.35,
+        );
+        let lobes = [0.12f32, 0.1, 0.08].map(|a| {
+            (
+                a * rng.random::<f32>(),
+                std::f32::consts::TAU * rng.random::<f32>(),
+            )
+        });
+        let texture_shift = (
+            0.2 + 0.6 * rng.random::<f32>(),
+            0.2 + 0.6 * rng.random::<f32>(),
+        );
+        Self {
+            pick,
+            radius_frac,
+            offset,
+            lobes,
+            texture_shift,
+        }
+    }
+
+    /// The blob over the frame whose tool pixels are the non-zero `labels` (`w × h`, row-major) and whose tools'
+    /// own masks are `per_tool`: anchored at the picked tool pixel, its radius capped so that its disc holds at
+    /// most 40 % of that tool's pixels. `None` when the frame shows no tool.
+    pub(super) fn shape(
+        &self,
+        labels: &[u8],
+        per_tool: &[Vec<u8>; 2],
+        w: usize,
+        h: usize,
+    ) -> Option<CoverShape> {
+        let n = labels.iter().filter(|&&l| l != 0).count();
+        if n == 0 || w == 0 || h == 0 {
+            return None;
+        }
+        let k = ((self.pick * n as f64) as usize).min(n - 1);
+        let anchor = labels
+            .iter()
+            .enumerate()
+            .filter(|(_, &l)| l != 0)
+            .nth(k)
+            .map(|(i, _)| i)?;
+        let tool = usize::from(per_tool[0].get(anchor).is_none_or(|&v| v == 0));
+        let tool_px = per_tool[tool].iter().filter(|&&v| v != 0).count().max(1);
+        let cap = (0.4 * tool_px as f32 / std::f32::consts::PI).sqrt();
+        let radius_px = (self.radius_frac * w.min(h) as f32).min(cap).max(1.0);
+        let (ax, ay) = ((anchor % w) as f32, (anchor / w) as f32);
+        Some(CoverShape {
+            centre: (
+                ax + self.offset.0 * radius_px,
+                ay + self.offset.1 * radius_px,
+            ),
+            radius_px,
+            lobes: self.lobes,
+            shift_px: (
+                (self.texture_shift.0 * w as f32) as usize % w,
+                (self.texture_shift.1 * h as f32) as usize % h,
+            ),
+        })
+    }
+}
+
 pub(super) struct VideoPlan {
     pub(super) name: String,
     /// Global illumination level, vignetting strength.
@@ -186,6 +385,11 @@ pub(super) struct VideoPlan {
     pub(super) bias: [[f64; 7]; 2],
     pub(super) tissue: Vec<[f32; 3]>,
     pub(super) blood: Option<Vec<f32>>,
+    /// The tools' look: drawn per training or validation video, [`ToolLook::NEUTRAL`] for test videos.
+    pub(super) look: ToolLook,
+    /// Per frame, the tissue in front of a tool, if any: in about [`COVER_FRACTION`] of the training and
+    /// validation frames, never in a test video.
+    pub(super) covers: Vec<Option<TissueCover>>,
     pub(super) seed: u64,
 }
 
@@ -265,6 +469,22 @@ pub(super) fn plan_video(
     let (w, h) = (cfg.width as usize, cfg.height as usize);
     let tissue = tissue_texture(w, h, &palette, mix(seed, 101), split == Split::Test);
     let blood = (split == Split::Test).then(|| fbm_noise(h, w, mix(seed, 202)));
+    // The look and the covers come from streams of their own, so every draw above is what it was before training
+    // videos varied (test videos are bit for bit the same).
+    let (look, covers) = if split == Split::Test {
+        (ToolLook::NEUTRAL, vec![None; cfg.frames])
+    } else {
+        let look = ToolLook::draw(&mut ChaCha8Rng::seed_from_u64(mix(seed, 505)));
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, 606));
+        let covers = (0..cfg.frames)
+            .map(|_| {
+                let covered = rng.random::<f64>() < COVER_FRACTION;
+                let cover = TissueCover::draw(&mut rng);
+                covered.then_some(cover)
+            })
+            .collect();
+        (look, covers)
+    };
     VideoPlan {
         name: format!("video{:02}", index + 1),
         light,
@@ -274,6 +494,8 @@ pub(super) fn plan_video(
         bias,
         tissue,
         blood,
+        look,
+        covers,
         seed,
     }
 }

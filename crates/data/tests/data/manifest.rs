@@ -264,3 +264,60 @@ fn endovis_2017_layout_unions_labels_except_other() {
         "{e}"
     );
 }
+
+#[test]
+fn the_manifest_crop_rule_resolves_per_video_and_is_checked() {
+    use kinseg_data::{Crop, CropRule, DVRK_SD_CROP};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    video(d, "v1", 1, (720, 576));
+    let open = |crop_line: &str| {
+        std::fs::write(
+            d.join("manifest.toml"),
+            format!("name = \"t\"\n{crop_line}\n{}", entry("v1", "test")),
+        )
+        .unwrap();
+        Dataset::open(d)
+    };
+    // No rule: by frame size (720×576 is the dVRK SD frame).
+    assert_eq!(open("").unwrap().videos[0].crop, Some(DVRK_SD_CROP));
+    assert_eq!(
+        open("crop = \"auto\"").unwrap().videos[0].crop,
+        Some(DVRK_SD_CROP)
+    );
+    assert_eq!(open("crop = \"none\"").unwrap().videos[0].crop, None);
+    let rect = Crop {
+        x: 10,
+        y: 20,
+        width: 100,
+        height: 80,
+    };
+    let ds = open("crop = { x = 10, y = 20, width = 100, height = 80 }").unwrap();
+    assert_eq!(ds.videos[0].crop, Some(rect));
+    let pre = ds.videos[0].preprocess(64, 80);
+    assert_eq!((pre.crop, pre.height, pre.width), (Some(rect), 64, 80));
+    // A crop that does not fit and an unknown name are refused, naming what was given.
+    let err = open("crop = { x = 700, y = 0, width = 100, height = 80 }")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("does not fit its 720×576 frames"), "{err}");
+    let err = open("crop = \"dvrk\"").unwrap_err().to_string();
+    assert!(err.contains("unknown crop \"dvrk\""), "{err}");
+    // The rule round-trips through the manifest's TOML.
+    for rule in [
+        CropRule::None,
+        CropRule::Rect(DVRK_SD_CROP),
+        CropRule::Rect(rect),
+    ] {
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        struct W {
+            crop: CropRule,
+        }
+        let text = toml::to_string(&W { crop: rule }).unwrap();
+        assert_eq!(
+            toml::from_str::<W>(&text).unwrap(),
+            W { crop: rule },
+            "{text}"
+        );
+    }
+}

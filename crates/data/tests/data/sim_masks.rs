@@ -171,3 +171,32 @@ fn kinematics_of_another_length_than_the_video_fail_with_both_counts() {
         );
     }
 }
+
+#[test]
+fn controlled_masks_are_blank_or_another_frames() {
+    use kinseg_data::{ControlledMasks, MaskControl};
+    let (_dir, ds) = dataset();
+    let video = &ds.videos[0];
+    let expected = written(video);
+    let zero = ControlledMasks {
+        inner: &SimulationFiles,
+        control: MaskControl::Zero,
+    };
+    for m in all(&zero, video) {
+        assert!(m.iter().all(|&v| v == 0));
+    }
+    // 7 frames: frame i gets frame (i + 3) mod 7's mask, asked for in any batching.
+    let shuffled = ControlledMasks {
+        inner: &SimulationFiles,
+        control: MaskControl::Shuffled,
+    };
+    let got = all(&shuffled, video);
+    for (i, m) in got.iter().enumerate() {
+        assert_eq!(m, &expected[(i + 3) % 7], "frame {i}");
+    }
+    let mut masks = shuffled.for_video(video).unwrap();
+    let mut part = Vec::new();
+    masks.masks_into(5..7, &mut part).unwrap();
+    assert_eq!(part, vec![expected[1].clone(), expected[2].clone()]);
+    assert!(masks.masks_into(6..8, &mut part).is_err());
+}
