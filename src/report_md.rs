@@ -48,7 +48,7 @@ pub fn markdown(
     );
     let _ = writeln!(
         md,
-        "- settings: preset {}, {} videos × {} frames, network width {}, input {}×{}, {} epochs, batch {}{}, seed {}, smoke α {}, threshold {}",
+        "- settings: preset {}, {} videos × {} frames, network width {}, input {}×{}, {} epochs, batch {}{}, seed {} (data, smoke, noise directions), training seed {}, training recipe {}, smoke α {}, threshold {}",
         s.preset,
         s.videos,
         s.frames,
@@ -59,8 +59,19 @@ pub fn markdown(
         s.batch,
         s.max_minutes.map(|m| format!(", at most {m} min per network")).unwrap_or_default(),
         s.seed,
+        s.train_seed,
+        if s.recipe { "on (corrupted frames, masks from perturbed kinematics, dilated, eroded or dropped; selection on clean + corrupted validation)" } else { "off (flips only)" },
         s.smoke_alpha,
         s.threshold
+    );
+    let _ = writeln!(
+        md,
+        "- protocol: every method is scored on each video's crop (none for synthetic frames) through the networks' \
+         path (resized to {}×{} and back, 8 bits, the threshold): sim-only too; the oracle is the ground truth \
+         sent through that path, the ceiling of the protocol\n- networks: `dual` is the paper's dual network plus a \
+         direct path from the mask to the output (a learned gain times 2·mask − 1 added to the logits) and at least \
+         16 sim-stem channels; `dual-paper`, when listed, is the paper's design as published",
+        s.height_px, s.width_px
     );
     if !training.is_empty() {
         let _ = writeln!(
@@ -243,7 +254,15 @@ mod tests {
             - command: `kinseg compare --quick`\n\
             - dataset: `/data/set`\n\
             - settings: preset quick, 4 videos × 6 frames, network width 0.125, input 128×160, 2 epochs, batch 2, \
-            seed 5, smoke α 0.5, threshold 0.3\n\n\
+            seed 5 (data, smoke, noise directions), training seed 0, training recipe on (corrupted frames, masks \
+            from perturbed kinematics, dilated, eroded or dropped; selection on clean + corrupted validation), \
+            smoke α 0.5, threshold 0.3\n\
+            - protocol: every method is scored on each video's crop (none for synthetic frames) through the \
+            networks' path (resized to 128×160 and back, 8 bits, the threshold): sim-only too; the oracle is the \
+            ground truth sent through that path, the ceiling of the protocol\n\
+            - networks: `dual` is the paper's dual network plus a direct path from the mask to the output (a \
+            learned gain times 2·mask − 1 added to the logits) and at least 16 sim-stem channels; `dual-paper`, \
+            when listed, is the paper's design as published\n\n\
             | network | epochs | best validation IoU | training (s) |\n\
             |:---|---:|---:|---:|\n\
             | dual | 2 | 0.0693 | 3 |\n\n\

@@ -314,57 +314,71 @@ pub fn seeds_markdown(summary: &Value, seeds: &[u64]) -> String {
             }
         );
     }
-    for (key, title) in [
-        ("zero_mask", "zero mask"),
-        ("shuffled_mask", "shuffled mask"),
-    ] {
-        let _ = writeln!(md, "## Mask reliance: {title}\n");
+    // The methods that read masks: those with reliance rows.
+    let sim_methods: Vec<String> = per_seed
+        .first()
+        .and_then(|s| s["zero_mask"]["clean"].as_object())
+        .map(|o| o.keys().cloned().collect())
+        .unwrap_or_default();
+    if !sim_methods.is_empty() {
+        let _ = writeln!(md, "## Mask reliance\n");
         let _ = writeln!(
             md,
-            "| seed | condition | method | recorded masks | {title} |"
+            "Median IoU (%) with the recorded masks, every mask blanked (zero mask) and every frame given the \
+             mask of the frame half its video away (shuffled mask).\n"
         );
-        let _ = writeln!(md, "|---|---|---|---:|---:|");
+        let _ = writeln!(
+            md,
+            "| seed | condition | method | recorded masks | zero mask | shuffled mask |"
+        );
+        let _ = writeln!(md, "|---|---|---|---:|---:|---:|");
         for s in &per_seed {
             for cond in ["clean", "smoke"] {
-                if let Some(o) = s[key][cond].as_object() {
-                    for (m, v) in o {
-                        let _ = writeln!(
-                            md,
-                            "| {} | {cond} | {m} | {} | {} |",
-                            s["seed"],
-                            fmt(&s[cond][m]),
-                            fmt(v)
-                        );
-                    }
+                for m in &sim_methods {
+                    let _ = writeln!(
+                        md,
+                        "| {} | {cond} | {m} | {} | {} | {} |",
+                        s["seed"],
+                        fmt(&s[cond][m]),
+                        fmt(&s["zero_mask"][cond][m]),
+                        fmt(&s["shuffled_mask"][cond][m])
+                    );
                 }
             }
         }
         md.push('\n');
     }
-    if per_seed
+    let mut levels: Vec<(f64, String)> = per_seed
         .first()
         .and_then(|s| s["noise_mm"].as_object())
-        .is_some_and(|o| !o.is_empty())
-    {
+        .map(|o| {
+            o.keys()
+                .filter_map(|k| k.parse::<f64>().ok().map(|v| (v, k.clone())))
+                .collect()
+        })
+        .unwrap_or_default();
+    levels.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if !levels.is_empty() && !sim_methods.is_empty() {
         let _ = writeln!(md, "## Kinematic noise (added base error)\n");
-        let _ = writeln!(md, "| seed | mm | condition | method | median IoU |");
-        let _ = writeln!(md, "|---|---:|---|---|---:|");
+        let _ = writeln!(
+            md,
+            "Median IoU (%) of the methods that read masks, on masks rendered with every PSM base moved by the \
+             given distance; the image-only networks keep their scores above.\n"
+        );
+        let pairs: Vec<(&str, &String)> = ["clean", "smoke"]
+            .into_iter()
+            .flat_map(|c| sim_methods.iter().map(move |m| (c, m)))
+            .collect();
+        let cols: Vec<String> = pairs.iter().map(|(c, m)| format!("{m}, {c}")).collect();
+        let _ = writeln!(md, "| seed | mm | {} |", cols.join(" | "));
+        let _ = writeln!(md, "|---|---:|{}", "---:|".repeat(cols.len()));
         for s in &per_seed {
-            if let Some(levels) = s["noise_mm"].as_object() {
-                for (level, conds) in levels {
-                    for cond in ["clean", "smoke"] {
-                        if let Some(o) = conds[cond].as_object() {
-                            for (m, v) in o {
-                                let _ = writeln!(
-                                    md,
-                                    "| {} | {level} | {cond} | {m} | {} |",
-                                    s["seed"],
-                                    fmt(v)
-                                );
-                            }
-                        }
-                    }
-                }
+            for (_, key) in &levels {
+                let cells: Vec<String> = pairs
+                    .iter()
+                    .map(|(c, m)| fmt(&s["noise_mm"][key][*c][m.as_str()]))
+                    .collect();
+                let _ = writeln!(md, "| {} | {key} | {} |", s["seed"], cells.join(" | "));
             }
         }
         md.push('\n');
@@ -480,6 +494,17 @@ pub fn checks_markdown(summary: &Value) -> String {
         &margin("occluded"),
         |v| v > 0.0,
     );
+    // Beside the claim: what the mask adds to the dual network's own image branch (RASNet's encoder and
+    // decoder), whatever the best image-only network is.
+    for cond in ["clean", "smoke"] {
+        let own = per(&|s| Some(get(s, &[cond, r])? - get(s, &[cond, "rasnet"])?));
+        check_row(
+            &mut md,
+            &format!("(for reference) dual − rasnet, its image-only twin, {cond} (> 0)"),
+            &own,
+            |v| v > 0.0,
+        );
+    }
     let cost = |key: &str, cond: &str| -> Vec<Option<f64>> {
         per(&|s| Some(get(s, &[cond, r])? - get(s, &[key, cond, r])?))
     };

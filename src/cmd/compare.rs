@@ -274,7 +274,9 @@ fn parse_seeds(text: &str) -> anyhow::Result<Vec<u64>> {
 
 /// Runs `kinseg compare`.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
-    let mut timings = Timings::start();
+    // The process's clock: the first seed's stages include the synthesis; every later seed's clock starts with it.
+    let mut timings = Some(Timings::start());
+    let started = std::time::Instant::now();
     let methods = parse_models(&args.models)?;
     let levels = args
         .kinematic_noise
@@ -328,7 +330,8 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             Some(d) => d.clone(),
             None => {
                 let dir = args.out.join("data");
-                comparison.synthesise(&dir, &mut timings, &mut progress)?;
+                let t = timings.get_or_insert_with(Timings::start);
+                comparison.synthesise(&dir, t, &mut progress)?;
                 data_dir = Some(dir.clone());
                 dir
             }
@@ -338,7 +341,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         opened.require_ground_truth("the comparison")?;
 
         // Training, test, the noise study; the report.
-        let run_timings = std::mem::replace(&mut timings, Timings::start());
+        let run_timings = timings.take().unwrap_or_else(Timings::start);
         let mut result = comparison.run(&dir, &opened.dataset, run_timings, &mut progress)?;
         let verdict = write_report(
             &out_dir,
@@ -378,7 +381,11 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             &args.out.join("summary.json"),
             serde_json::to_string_pretty(&summary)?.as_bytes(),
         )?;
-        let md = seeds_markdown(&summary, &seeds);
+        let mut md = seeds_markdown(&summary, &seeds);
+        md.push_str(&format!(
+            "\nWall-clock time of the whole run (synthesis, every seed's training, test and studies): {:.0} s.\n",
+            started.elapsed().as_secs_f64()
+        ));
         kinseg_metrics::write_atomic(&args.out.join("report.md"), md.as_bytes())?;
         print!("\n{md}");
         eprintln!("wrote {}", args.out.join("report.md").display());

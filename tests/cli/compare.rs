@@ -404,6 +404,7 @@ fn calibrate_adds_the_calibrated_rows_and_a_refused_correction_changes_nothing()
             "rasnet",
             "dual",
             "sim-only",
+            "oracle",
             "dual (calibrated)",
             "sim-only (calibrated)"
         ])

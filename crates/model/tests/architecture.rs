@@ -348,7 +348,7 @@ fn an_old_checkpoint_without_header_metadata_loads_from_its_sidecar() {
 }
 
 #[test]
-fn the_default_dual_answers_with_its_mask_before_training_and_the_papers_does_not() {
+fn the_default_duals_logits_move_with_its_mask_gain_and_the_papers_has_none() {
     assert_eq!(ModelKind::DUAL_PAPER.as_str(), "dual-paper");
     assert_eq!(
         "dual-paper".parse::<ModelKind>().unwrap().as_str(),
@@ -366,55 +366,55 @@ fn the_default_dual_answers_with_its_mask_before_training_and_the_papers_does_no
     let frame = RgbImage::from_fn(64, 64, |x, y| {
         Rgb([(x * 4) as u8, (y * 4) as u8, ((x + y) * 2) as u8])
     });
-    let iou = |kind: ModelKind| {
-        let net = Network::new(kind, width, 0)
+    let net = Network::new(ModelKind::DUAL, width, 0).unwrap();
+    let x = kinseg_model::frames_to_tensor(std::slice::from_ref(&frame), net.device()).unwrap();
+    let m = kinseg_model::masks_to_tensor(std::slice::from_ref(&mask), net.device()).unwrap();
+    let logits = |net: &Network| -> Vec<f32> {
+        net.forward_t(&x, Some(&m), false)
             .unwrap()
-            .with_input_size(64, 64)
-            .unwrap();
-        let p = net
-            .predict(
-                std::slice::from_ref(&frame),
-                Some(std::slice::from_ref(&mask)),
-            )
-            .unwrap();
-        let (mut inter, mut union) = (0usize, 0usize);
-        for (a, b) in p[0].pixels().zip(mask.pixels()) {
-            let (a, b) = (a.0[0] >= 0.3, b.0[0] >= 128);
-            inter += usize::from(a && b);
-            union += usize::from(a || b);
-        }
-        inter as f64 / union as f64
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap()
     };
-    // The mask path adds ±3 to the logits (probabilities 0.95 / 0.05) to a decoder output near 0 at
-    // initialisation: the untrained network's answer is its mask.
-    assert!(iou(ModelKind::DUAL) > 0.95, "{}", iou(ModelKind::DUAL));
-    assert!(
-        iou(ModelKind::DUAL_PAPER) < 0.8,
-        "{}",
-        iou(ModelKind::DUAL_PAPER)
-    );
-    // The gain is a learned scalar, initialised to 3; the paper's network has none. The sim stem has 16
-    // channels at 1/8 width (the paper's 64 · 1/8 = 8).
-    let vars = |kind| {
+    // The gain is a learned scalar, initialised to 3. Raising it by 1 adds exactly 2·mask − 1 to every logit:
+    // +1 on the bar, −1 elsewhere (the path is logits + gain · (2·mask − 1)).
+    let vars: HashMap<String, candle_core::Var> = net.sorted_vars().unwrap().into_iter().collect();
+    let gain = vars.get("mask_gain").expect("mask_gain");
+    assert_eq!(gain.as_tensor().to_vec1::<f32>().unwrap(), vec![3.0]);
+    let before = logits(&net);
+    gain.set(&Tensor::new(&[4.0f32], net.device()).unwrap())
+        .unwrap();
+    let after = logits(&net);
+    for (i, (a, b)) in after.iter().zip(&before).enumerate() {
+        let (px, py) = ((i % 64) as u32, (i / 64) as u32);
+        let expected = if mask.get_pixel(px, py).0[0] == 255 {
+            1.0
+        } else {
+            -1.0
+        };
+        assert!(
+            (a - b - expected).abs() < 1e-3 * (1.0 + b.abs()),
+            "({px}, {py}): {b} → {a}"
+        );
+    }
+    // The sim stem has 16 channels at 1/8 width (the paper's 64 · 1/8 = 8); the paper's network has no gain.
+    let stem = |kind| {
         Network::new(kind, width, 0)
             .unwrap()
             .sorted_vars()
             .unwrap()
             .into_iter()
-            .map(|(k, v)| (k, v.as_tensor().clone()))
-            .collect::<HashMap<String, Tensor>>()
-    };
-    let dual = vars(ModelKind::DUAL);
-    let gain = dual.get("mask_gain").expect("mask_gain");
-    assert_eq!(gain.to_vec1::<f32>().unwrap(), vec![3.0]);
-    let stem = |v: &HashMap<String, Tensor>| {
-        v.iter()
-            .find(|(k, _)| k.starts_with("sim.stem") && k.ends_with("weight") && v[*k].rank() == 4)
-            .map(|(_, t)| t.dims()[0])
+            .find(|(k, v)| k.starts_with("sim.stem") && v.as_tensor().rank() == 4)
+            .map(|(_, v)| v.as_tensor().dims()[0])
             .unwrap()
     };
-    assert_eq!(stem(&dual), 16);
-    let paper = vars(ModelKind::DUAL_PAPER);
-    assert!(!paper.contains_key("mask_gain"));
-    assert_eq!(stem(&paper), 8);
+    assert_eq!(stem(ModelKind::DUAL), 16);
+    assert_eq!(stem(ModelKind::DUAL_PAPER), 8);
+    assert!(!Network::new(ModelKind::DUAL_PAPER, width, 0)
+        .unwrap()
+        .sorted_vars()
+        .unwrap()
+        .iter()
+        .any(|(k, _)| k == "mask_gain"));
 }
