@@ -187,13 +187,7 @@ impl NoiseStudy {
                 (Condition::Clean, Subset::clean()),
                 (Condition::Smoke, Subset::smoke()),
             ] {
-                let idx: Vec<usize> = report
-                    .frames()
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, f)| subset.contains(f))
-                    .map(|(i, _)| i)
-                    .collect();
+                let idx = report.subset_indices(&subset);
                 if idx.is_empty() {
                     continue;
                 }

@@ -92,13 +92,7 @@ impl MaskReliance {
                 (Condition::Clean, Subset::clean()),
                 (Condition::Smoke, Subset::smoke()),
             ] {
-                let idx: Vec<usize> = main
-                    .frames()
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, f)| subset.contains(f))
-                    .map(|(i, _)| i)
-                    .collect();
+                let idx = main.subset_indices(&subset);
                 if idx.is_empty() {
                     continue;
                 }

@@ -49,13 +49,7 @@ pub struct SeedSummary {
 }
 
 fn subset_medians(report: &Report, subset: &Subset) -> Result<Medians> {
-    let idx: Vec<usize> = report
-        .frames()
-        .iter()
-        .enumerate()
-        .filter(|(_, f)| subset.contains(f))
-        .map(|(i, _)| i)
-        .collect();
+    let idx = report.subset_indices(subset);
     let mut out = Medians::new();
     if idx.is_empty() {
         return Ok(out);
@@ -69,13 +63,7 @@ fn subset_medians(report: &Report, subset: &Subset) -> Result<Medians> {
 }
 
 fn subset_p(report: &Report, subset: &Subset, reference: &str) -> Result<BTreeMap<String, f64>> {
-    let idx: Vec<usize> = report
-        .frames()
-        .iter()
-        .enumerate()
-        .filter(|(_, f)| subset.contains(f))
-        .map(|(i, _)| i)
-        .collect();
+    let idx = report.subset_indices(subset);
     let mut out = BTreeMap::new();
     let Some(r) = report.scores(reference) else {
         return Ok(out);

@@ -188,6 +188,16 @@ impl Report {
         self.reference.map(|i| self.methods[i].0.as_str())
     }
 
+    /// Indices into [`Report::frames`] of the frames in `subset`, in frame order.
+    pub fn subset_indices(&self, subset: &Subset) -> Vec<usize> {
+        self.frames
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| subset.contains(f))
+            .map(|(i, _)| i)
+            .collect()
+    }
+
     /// The frames of `subset` grouped by video (natural order of names), followed by the "overall" group;
     /// empty when no frame is in the subset.
     pub fn groups(&self, subset: &Subset) -> Vec<Group> {
