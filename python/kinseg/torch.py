@@ -73,6 +73,7 @@ class _Video:
 
     def __init__(self, entry: Dict[str, Any], size: Optional[Tuple[int, int]], need_kinematics: bool):
         self.entry = entry
+        width, height = entry["frame_size"]
         # The video's own crop (the manifest's rule: none for synthetic frames, the dVRK SD crop for 720×576
         # recordings), as the Rust side uses it.
         crop = entry["crop"]

@@ -213,3 +213,86 @@ fn encoder_writes_stage_outputs_and_refuses_bad_weights() {
     assert!(err.contains("conv1.weight"), "{err}");
     assert!(!out.exists());
 }
+
+/// The dual network picks its mask up fast: on `synth --videos 4 --frames 16 --seed 9` (two training videos of 16
+/// frames), width 0.125, 128×160, 4 epochs, batch 4, seed 1 (32 steps: too few to learn the image), train →
+/// predict (best checkpoint) → eval gives dual a test median IoU ≥ 0.5, the simulated masks being 0.6–0.9 right;
+/// the paper's design (`dual-paper`, no direct mask path) does not. About a minute in release:
+/// `cargo test --release --test cli -- --ignored train::the_dual`.
+#[test]
+#[ignore = "trains two networks: about a minute in release"]
+fn the_dual_network_picks_its_mask_up_in_32_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let (code, _, err) = kinseg(&[
+        "synth",
+        "--out",
+        &s(&data),
+        "--videos",
+        "4",
+        "--frames",
+        "16",
+        "--seed",
+        "9",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let median = |model: &str| {
+        let run = dir.path().join(model);
+        let (code, _, err) = kinseg(&[
+            "train",
+            "--data",
+            &s(&data),
+            "--model",
+            model,
+            "--width",
+            "0.125",
+            "--size",
+            "128x160",
+            "--epochs",
+            "4",
+            "--batch",
+            "4",
+            "--seed",
+            "1",
+            "--out",
+            &s(&run),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let (pred, gt) = (
+            dir.path().join(format!("pred_{model}")),
+            dir.path().join("gt"),
+        );
+        let (code, _, err) = kinseg(&[
+            "predict",
+            "--checkpoint",
+            &s(&run.join("best.safetensors")),
+            "--data",
+            &s(&data),
+            "--split",
+            "test",
+            "--out",
+            &s(&pred),
+            "--gt-out",
+            &s(&gt),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let json = dir.path().join(format!("eval_{model}.json"));
+        let (code, _, err) = kinseg(&[
+            "eval",
+            "--pred",
+            &s(&pred),
+            "--gt",
+            &s(&gt),
+            "--json",
+            &s(&json),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let e: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        e["overall"]["iou"]["median"].as_f64().unwrap()
+    };
+    let dual = median("dual");
+    assert!(dual >= 0.5, "dual {dual}");
+    let paper = median("dual-paper");
+    assert!(paper < 0.5, "dual-paper {paper}");
+}
