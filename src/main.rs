@@ -88,6 +88,8 @@ fn error_chain(err: &anyhow::Error) -> String {
 }
 
 fn main() -> ExitCode {
+    // Training and inference free and reallocate the same buffers every step: keep them in the process.
+    kinseg_model::alloc::retain_freed_memory();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(err) => {

@@ -10,10 +10,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use std::sync::Mutex;
+
 use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Tensor, Var};
 
 use crate::error::{ModelError, Result};
+use crate::ops::adam::{AdamCoefs, AdamStep};
+use crate::ops::{self, Real};
 
 /// The prefix of every optimiser-state key in a checkpoint.
 pub const OPTIM_PREFIX: &str = "optim.";
@@ -45,12 +49,100 @@ impl Default for AdamParams {
     }
 }
 
+/// Adam's first and second moments of one weight.
+#[derive(Debug)]
+enum Moments {
+    /// A CPU f32 weight: plain buffers, updated in place with the weight by one fused pass
+    /// ([`crate::ops::adam`]).
+    F32 { m: Vec<f32>, v: Vec<f32> },
+    /// A CPU f64 weight, likewise.
+    F64 { m: Vec<f64>, v: Vec<f64> },
+    /// Elsewhere (or with candle's own kernels selected): tensors, updated by candle's operations.
+    Tensors { m: Var, v: Var },
+}
+
+impl Moments {
+    /// Zero moments for `var`.
+    fn zeros(var: &Var) -> Result<Self> {
+        let n = var.elem_count();
+        Ok(match var.dtype() {
+            DType::F32 if ops::supported(var) => Self::F32 {
+                m: vec![0.0; n],
+                v: vec![0.0; n],
+            },
+            DType::F64 if ops::supported(var) => Self::F64 {
+                m: vec![0.0; n],
+                v: vec![0.0; n],
+            },
+            _ => Self::Tensors {
+                m: Var::zeros(var.shape(), var.dtype(), var.device())?,
+                v: Var::zeros(var.shape(), var.dtype(), var.device())?,
+            },
+        })
+    }
+
+    /// The moments as tensors of `var`'s shape (copies).
+    fn tensors(&self, var: &Var) -> Result<(Tensor, Tensor)> {
+        let dev = Device::Cpu;
+        Ok(match self {
+            Self::F32 { m, v } => (
+                Tensor::from_slice(m, var.shape(), &dev)?,
+                Tensor::from_slice(v, var.shape(), &dev)?,
+            ),
+            Self::F64 { m, v } => (
+                Tensor::from_slice(m, var.shape(), &dev)?,
+                Tensor::from_slice(v, var.shape(), &dev)?,
+            ),
+            Self::Tensors { m, v } => (m.as_tensor().copy()?, v.as_tensor().copy()?),
+        })
+    }
+
+    /// Sets the moments from tensors of the weight's shape, dtype and device.
+    fn set(&mut self, new_m: &Tensor, new_v: &Tensor) -> Result<()> {
+        match self {
+            Self::F32 { m, v } => {
+                *m = new_m.flatten_all()?.to_vec1()?;
+                *v = new_v.flatten_all()?.to_vec1()?;
+            }
+            Self::F64 { m, v } => {
+                *m = new_m.flatten_all()?.to_vec1()?;
+                *v = new_v.flatten_all()?.to_vec1()?;
+            }
+            Self::Tensors { m, v } => {
+                m.set(new_m)?;
+                v.set(new_v)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug)]
 struct Slot {
     key: String,
     var: Var,
-    m: Var,
-    v: Var,
+    moments: Moments,
+}
+
+/// One fused in-place Adam step of a CPU weight.
+fn fused_step<T: Real>(
+    var: &Var,
+    g: &Tensor,
+    m: &mut [T],
+    v: &mut [T],
+    coefs: AdamCoefs,
+) -> Result<()> {
+    let g = if g.is_contiguous() && g.dtype() == var.dtype() {
+        g.clone()
+    } else {
+        g.to_dtype(var.dtype())?.contiguous()?
+    };
+    let op = AdamStep {
+        coefs,
+        moments: Mutex::new((m, v)),
+    };
+    var.as_tensor().inplace_op2(&g, &op)?;
+    Ok(())
 }
 
 /// Adam over named variables.
@@ -68,9 +160,8 @@ impl Adam {
             .into_iter()
             .filter(|(_, var)| var.dtype().is_float())
             .map(|(key, var)| {
-                let m = Var::zeros(var.shape(), var.dtype(), var.device())?;
-                let v = Var::zeros(var.shape(), var.dtype(), var.device())?;
-                Ok(Slot { key, var, m, v })
+                let moments = Moments::zeros(&var)?;
+                Ok(Slot { key, var, moments })
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
@@ -91,7 +182,8 @@ impl Adam {
         self.step(&grads)
     }
 
-    /// One step with `grads` (candle-nn `AdamW::step`, the same operations in the same order).
+    /// One step with `grads` (candle-nn `AdamW::step`, the same operations in the same order; on the CPU fused
+    /// into one in-place pass per weight, bit for bit the same).
     pub fn step(&mut self, grads: &GradStore) -> Result<()> {
         self.step_t += 1;
         let p = self.params;
@@ -99,18 +191,34 @@ impl Adam {
         let t = i32::try_from(self.step_t).unwrap_or(i32::MAX);
         let scale_m = 1f64 / (1f64 - p.beta1.powi(t));
         let scale_v = 1f64 / (1f64 - p.beta2.powi(t));
-        for s in &self.slots {
-            if let Some(g) = grads.get(&s.var) {
-                let next_m = ((s.m.as_tensor() * p.beta1)? + (g * (1.0 - p.beta1))?)?;
-                let next_v = ((s.v.as_tensor() * p.beta2)? + (g.sqr()? * (1.0 - p.beta2))?)?;
-                let m_hat = (&next_m * scale_m)?;
-                let v_hat = (&next_v * scale_v)?;
-                let next_theta = (s.var.as_tensor() * (1f64 - lr_lambda))?;
-                let adjusted = (m_hat / (v_hat.sqrt()? + p.eps)?)?;
-                let next_theta = (next_theta - (adjusted * p.lr)?)?;
-                s.m.set(&next_m)?;
-                s.v.set(&next_v)?;
-                s.var.set(&next_theta)?;
+        let coefs = AdamCoefs {
+            beta1: p.beta1,
+            beta2: p.beta2,
+            eps: p.eps,
+            lr: p.lr,
+            decay: 1f64 - lr_lambda,
+            scale_m,
+            scale_v,
+        };
+        for s in &mut self.slots {
+            let Some(g) = grads.get(&s.var) else {
+                continue;
+            };
+            match &mut s.moments {
+                Moments::F32 { m, v } => fused_step(&s.var, g, m, v, coefs)?,
+                Moments::F64 { m, v } => fused_step(&s.var, g, m, v, coefs)?,
+                Moments::Tensors { m, v } => {
+                    let next_m = ((m.as_tensor() * p.beta1)? + (g * (1.0 - p.beta1))?)?;
+                    let next_v = ((v.as_tensor() * p.beta2)? + (g.sqr()? * (1.0 - p.beta2))?)?;
+                    let m_hat = (&next_m * scale_m)?;
+                    let v_hat = (&next_v * scale_v)?;
+                    let next_theta = (s.var.as_tensor() * (1f64 - lr_lambda))?;
+                    let adjusted = (m_hat / (v_hat.sqrt()? + p.eps)?)?;
+                    let next_theta = (next_theta - (adjusted * p.lr)?)?;
+                    m.set(&next_m)?;
+                    v.set(&next_v)?;
+                    s.var.set(&next_theta)?;
+                }
             }
         }
         Ok(())
@@ -120,14 +228,9 @@ impl Adam {
     pub fn state_tensors(&self) -> Result<Vec<(String, Tensor)>> {
         let mut out = Vec::with_capacity(2 * self.slots.len() + 1);
         for s in &self.slots {
-            out.push((
-                format!("{OPTIM_PREFIX}m.{}", s.key),
-                s.m.as_tensor().copy()?,
-            ));
-            out.push((
-                format!("{OPTIM_PREFIX}v.{}", s.key),
-                s.v.as_tensor().copy()?,
-            ));
+            let (m, v) = s.moments.tensors(&s.var)?;
+            out.push((format!("{OPTIM_PREFIX}m.{}", s.key), m));
+            out.push((format!("{OPTIM_PREFIX}v.{}", s.key), v));
         }
         out.push((
             format!("{OPTIM_PREFIX}step"),
@@ -174,9 +277,8 @@ impl Adam {
             }
             found.push(pair);
         }
-        for (s, pair) in self.slots.iter().zip(found) {
-            s.m.set(&pair[0])?;
-            s.v.set(&pair[1])?;
+        for (s, pair) in self.slots.iter_mut().zip(found) {
+            s.moments.set(&pair[0], &pair[1])?;
         }
         self.step_t = step;
         Ok(())
@@ -337,6 +439,79 @@ mod tests {
             }
             reference.backward_step(&loss(&a)).unwrap();
             ours.backward_step(&loss(&b)).unwrap();
+        }
+    }
+
+    /// The fused CPU step on a weight of several parallel chunks (f32) and on an f64 weight, with weight
+    /// decay, against candle-nn's `AdamW` over six steps: the same bits.
+    #[test]
+    fn the_fused_step_matches_adamw_on_large_and_f64_weights() {
+        let dev = Device::Cpu;
+        let n = 3 * (1 << 14) + 123;
+        let params = AdamParams {
+            lr: 0.01,
+            weight_decay: 0.05,
+            ..AdamParams::default()
+        };
+        let reference_params = candle_nn::ParamsAdamW {
+            lr: params.lr,
+            beta1: params.beta1,
+            beta2: params.beta2,
+            eps: params.eps,
+            weight_decay: params.weight_decay,
+        };
+        for dtype in [DType::F32, DType::F64] {
+            let init = Tensor::randn(0f32, 1.0, n, &dev)
+                .unwrap()
+                .to_dtype(dtype)
+                .unwrap();
+            let target = Tensor::randn(0f32, 1.0, n, &dev)
+                .unwrap()
+                .to_dtype(dtype)
+                .unwrap();
+            // A loss whose gradient differs in sign and size per element: Σ (w − t)⁴ / 4 + Σ w.
+            let loss = |w: &Var| {
+                let d = (w.as_tensor() - &target).unwrap();
+                ((d.sqr().unwrap().sqr().unwrap() * 0.25).unwrap() + w.as_tensor())
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+            };
+            let a = Var::from_tensor(&init).unwrap();
+            let b = Var::from_tensor(&init).unwrap();
+            let mut reference =
+                candle_nn::AdamW::new(vec![a.clone()], reference_params.clone()).unwrap();
+            let mut ours = Adam::new(vec![("w".into(), b.clone())], params).unwrap();
+            assert!(matches!(
+                ours.slots[0].moments,
+                Moments::F32 { .. } | Moments::F64 { .. }
+            ));
+            for _ in 0..6 {
+                reference.backward_step(&loss(&a)).unwrap();
+                ours.backward_step(&loss(&b)).unwrap();
+            }
+            let bits = |t: &Tensor| -> Vec<u64> {
+                match dtype {
+                    DType::F32 => t
+                        .to_vec1::<f32>()
+                        .unwrap()
+                        .iter()
+                        .map(|x| u64::from(x.to_bits()))
+                        .collect(),
+                    _ => t
+                        .to_vec1::<f64>()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect(),
+                }
+            };
+            assert_eq!(bits(a.as_tensor()), bits(b.as_tensor()), "{dtype:?}");
+            assert_ne!(
+                bits(&init),
+                bits(b.as_tensor()),
+                "{dtype:?}: the steps moved nothing"
+            );
         }
     }
 

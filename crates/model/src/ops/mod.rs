@@ -7,6 +7,7 @@
 //!   stride-1 convolutions as a plain matrix multiply, bias and ReLU fused into the output pass.
 //! - `norm`: batch norm (train mode: batch statistics, exact backward; eval mode: running statistics) fused
 //!   with an optional residual addition and ReLU.
+//! - `adam`: Adam's update fused into one in-place pass over a weight, its gradient and its moments.
 //! - `pool`: max-pooling with PyTorch's −∞ padding and gradient (to the first maximum of each window).
 //!
 //! Every op works on f32 and f64 CPU tensors (f64 so that the finite-difference tests run through the same
@@ -14,6 +15,7 @@
 //! layers in [`crate::layers`] call these ops only for CPU tensors; on other devices they use candle's own
 //! kernels, so CUDA builds are unchanged.
 
+pub(crate) mod adam;
 pub mod conv;
 pub(crate) mod norm;
 pub(crate) mod pool;
@@ -28,6 +30,10 @@ use rayon::prelude::*;
 pub(crate) trait Real: WithDType + Default {
     /// The scratch-buffer pool of this type.
     fn pool() -> &'static Mutex<Vec<Vec<Self>>>;
+    /// The square root (IEEE, correctly rounded).
+    fn sqrt(self) -> Self;
+    /// The elements of a CPU storage of this type, mutable (`None` for another type).
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]>;
 }
 
 static POOL_F32: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
@@ -37,11 +43,29 @@ impl Real for f32 {
     fn pool() -> &'static Mutex<Vec<Vec<Self>>> {
         &POOL_F32
     }
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
+        match s {
+            CpuStorage::F32(v) => Some(v),
+            _ => None,
+        }
+    }
 }
 
 impl Real for f64 {
     fn pool() -> &'static Mutex<Vec<Vec<Self>>> {
         &POOL_F64
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
+        match s {
+            CpuStorage::F64(v) => Some(v),
+            _ => None,
+        }
     }
 }
 
