@@ -16,6 +16,22 @@ Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (defaul
 kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
 
 # Past runs
+2026-12-22 00:01 UTC, the same 2-core AMD EPYC in a quick phase, PyTorch 2.16.0 (2 threads), kinseg as committed
+with this table (fused Adam, freed memory kept, no zero-filled gradient accumulators, `bench` on kinseg's Adam);
+"dual" is kinseg's `DUAL` on both sides. 3 rounds × (1 + 5) repetitions, best median per side. Every forward
+pass is faster than PyTorch's; every training step but TernausNet-11's at width 1.0 (1.02×, within this VM's
+noise) is at most PyTorch's time; peak memory is lower in every cell.
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 749.6 | 785.7 | 0.95 | 2410.0 | 2363.2 | 1.02 | 977 | 2156 |
+| width 1.0, 256×320, batch 2 | rasnet | 296.7 | 410.1 | 0.72 | 985.8 | 1265.4 | 0.78 | 1164 | 2136 |
+| width 1.0, 256×320, batch 2 | dual | 726.3 | 847.9 | 0.86 | 2395.2 | 3016.0 | 0.79 | 1980 | 3452 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 14.0 | 22.6 | 0.62 | 57.9 | 57.8 | 1.00 | 75 | 923 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 12.3 | 19.8 | 0.62 | 50.3 | 64.5 | 0.78 | 86 | 898 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 20.2 | 26.8 | 0.75 | 87.0 | 90.0 | 0.97 | 116 | 961 |
+
+Earlier run (before this work, and with the paper's dual design on both sides as "dual"):
 2026-12-21, the quiet 2-core AMD EPYC development machine (torch reports AVX-512), PyTorch 2.16.0 (the PyPI wheel, 2
 threads), kinseg at commit 86dd1b8 plus `bench --infer`, 2 rounds × (1 + 5) repetitions, best median per side (the
 two rounds differed by up to 30 % on single cells, so read ratios near 1 as ties). PyTorch's peak memory includes the

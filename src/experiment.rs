@@ -21,6 +21,7 @@ use kinseg_metrics::{
     overlay_grid, score_all, FrameInfo, GridOptions, Metric, MetricsError, Report, Threshold,
 };
 use kinseg_model::{ModelError, Segmenter, SimOnly};
+use rayon::prelude::*;
 
 /// What can go wrong in an experiment.
 #[derive(Debug, thiserror::Error)]
@@ -239,11 +240,11 @@ impl<'a> PreparedBatch<'a> {
                     width,
                 };
                 let small: Vec<RgbImage> = frames
-                    .iter()
+                    .par_iter()
                     .map(|f| pre.frame(f))
                     .collect::<std::result::Result<_, _>>()?;
                 let small_sims: Option<Vec<GrayImage>> = sims
-                    .map(|s| s.iter().map(|m| pre.mask(m)).collect())
+                    .map(|s| s.par_iter().map(|m| pre.mask(m)).collect())
                     .transpose()?;
                 Self {
                     frames: Cow::Owned(small),
@@ -274,7 +275,7 @@ impl<'a> PreparedBatch<'a> {
         let Some((cx, cy, cw, ch)) = self.crop else {
             let probs = seg.predict(&self.frames, sims)?;
             return Ok(probs
-                .iter()
+                .par_iter()
                 .map(|p| {
                     let g = kinseg_model::train::to_gray(p);
                     if g.dimensions() == (gw, gh) {
@@ -294,7 +295,7 @@ impl<'a> PreparedBatch<'a> {
             )));
         }
         Ok(probs
-            .iter()
+            .par_iter()
             .map(|p| {
                 let g = kinseg_model::train::to_gray(p);
                 let inside = if g.dimensions() == (cw, ch) {
@@ -563,12 +564,13 @@ impl Experiment {
             let overlay_at = video.frames.len() / 2;
             for (c0, chunk) in video.frames.chunks(self.batch).enumerate() {
                 let first = c0 * self.batch;
+                // Per frame in parallel (decoding, smoke, resizing, scoring), collected in frame order.
                 let clean: Vec<RgbImage> = chunk
-                    .iter()
+                    .par_iter()
                     .map(|r| read_rgb(&r.frame))
                     .collect::<std::result::Result<_, _>>()?;
                 let gts: Vec<GrayImage> = chunk
-                    .iter()
+                    .par_iter()
                     .map(load_ground_truth)
                     .collect::<std::result::Result<_, _>>()?;
                 let sim_masks: Option<&[GrayImage]> = match &mut masks {
@@ -595,9 +597,11 @@ impl Experiment {
                     let frames: &[RgbImage] = match (condition, self.smoke) {
                         (Condition::Smoke, Some(s)) => {
                             let mut f = clean.clone();
-                            for (img, rec) in f.iter_mut().zip(chunk) {
-                                add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)?;
-                            }
+                            f.par_iter_mut()
+                                .zip(chunk.par_iter())
+                                .try_for_each(|(img, rec)| {
+                                    add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)
+                                })?;
                             smoky = f;
                             &smoky
                         }
@@ -630,8 +634,22 @@ impl Experiment {
                         )?;
                         preds.push(batch.predict(&oracle, gt_size)?);
                     }
+                    // scored[k][mi]: frame k's scores of method mi, one per metric.
+                    let (metrics, threshold) = (&self.metrics, self.threshold);
+                    let scored: Vec<Vec<Vec<f64>>> = gts
+                        .par_iter()
+                        .enumerate()
+                        .map(|(k, gt)| {
+                            preds
+                                .iter()
+                                .map(|p| score_all(metrics, &p[k], gt, threshold))
+                                .collect::<std::result::Result<Vec<_>, _>>()
+                        })
+                        .collect::<std::result::Result<_, _>>()?;
                     let sc = &mut scores[ci];
-                    for (k, (rec, gt)) in chunk.iter().zip(&gts).enumerate() {
+                    for (k, ((rec, gt), frame_scores)) in
+                        chunk.iter().zip(&gts).zip(scored).enumerate()
+                    {
                         sc.frames.push(
                             FrameInfo::new(&video.name, &rec.name)
                                 .with_smoke(condition == Condition::Smoke)
@@ -640,9 +658,8 @@ impl Experiment {
                                     None => touches_border(gt, video.crop),
                                 }),
                         );
-                        for (mi, p) in preds.iter().enumerate() {
-                            let frame_scores = score_all(&self.metrics, &p[k], gt, self.threshold)?;
-                            for (ki, score) in frame_scores.into_iter().enumerate() {
+                        for (mi, method_scores) in frame_scores.into_iter().enumerate() {
+                            for (ki, score) in method_scores.into_iter().enumerate() {
                                 sc.values[ki][mi].push(score);
                             }
                         }

@@ -6,6 +6,8 @@ Same architectures (tests/fixtures/kinseg_torch.py, kinseg-model's layer tables)
 `--warmup` untimed then `--runs` timed repetitions, median; forward in eval mode under no_grad, a training step
 = train-mode forward, BCE + (1 − soft IoU), backward, Adam (lr 1e-3, no weight decay). Threads: `--threads`
 (default 2, the CI machine's cores). Prints one JSON line with the keys of `kinseg bench` plus "framework".
+`--model dual` is kinseg's `dual` (`DUAL`: the mask path and at least 16 sim-stem channels), `dual-paper` the
+paper's design (`DUAL_PAPER`); the tables below predate the mask path and timed the paper's design as "dual".
 
 Past run (2026-12-13, the project's 2-core AVX-512 CPU machine, 256x320, batch 2, width 1.0, 1 warm-up + 5 runs,
 median ms; candle 0.11.1 via `cargo run --release -p kinseg-model --example bench_networks -- M 1.0 256x320 2
@@ -39,7 +41,13 @@ import torch
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "fixtures"))
 from kinseg_torch import DualNet, RasNet, TernausNet11, loss_bce_soft_iou  # noqa: E402
 
-MODELS = {"ternausnet11": TernausNet11, "rasnet": RasNet, "dual": DualNet}
+MODELS = {
+    "ternausnet11": TernausNet11,
+    "rasnet": RasNet,
+    # kinseg's `dual` (DUAL: the mask path and at least 16 sim-stem channels) and `dual-paper` (DUAL_PAPER).
+    "dual": lambda width: DualNet(width, min_sim_stem=16, mask_residual=True),
+    "dual-paper": DualNet,
+}
 
 
 def main():

@@ -4,13 +4,13 @@
 use std::time::Instant;
 
 use candle_core::{DType, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::Serialize;
 
 use crate::error::{ModelError, Result};
 use crate::layers::{check_size, Width};
 use crate::loss::{loss, LossKind};
 use crate::net::Network;
+use crate::optim::{Adam, AdamParams};
 use crate::registry::ModelKind;
 
 /// Benchmark settings.
@@ -92,14 +92,8 @@ pub fn bench(cfg: &BenchConfig) -> Result<BenchResult> {
         }
     }
     let train_step_ms_median = if cfg.train {
-        let mut opt = AdamW::new(
-            net.trainable_vars()?,
-            ParamsAdamW {
-                lr: 1e-3,
-                weight_decay: 0.0,
-                ..Default::default()
-            },
-        )?;
+        // The optimiser `train` uses (Adam, lr 1e-3, no weight decay: PyTorch's side in the comparisons).
+        let mut opt = Adam::new(net.trainable_vars()?, AdamParams::default())?;
         let mut steps = Vec::with_capacity(cfg.runs);
         for i in 0..cfg.warmup + cfg.runs {
             let t = Instant::now();

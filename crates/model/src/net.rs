@@ -133,13 +133,13 @@ impl Network {
         Ok(vars)
     }
 
-    /// The trainable variables (everything except batch-norm running statistics), sorted by key.
-    pub fn trainable_vars(&self) -> Result<Vec<candle_core::Var>> {
+    /// The trainable variables (everything except batch-norm running statistics) with their keys, sorted by
+    /// key: what the optimiser steps.
+    pub fn trainable_vars(&self) -> Result<Vec<(String, candle_core::Var)>> {
         Ok(self
             .sorted_vars()?
             .into_iter()
             .filter(|(k, _)| !k.ends_with(".running_mean") && !k.ends_with(".running_var"))
-            .map(|(_, v)| v)
             .collect())
     }
 

@@ -22,6 +22,7 @@ use kinseg_metrics::{Confusion, Threshold};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::checkpoint::{
     load_checkpoint_with_state, read_meta, save_checkpoint, save_checkpoint_with, CheckpointMeta,
@@ -94,26 +95,31 @@ pub fn load_split_with_variants(
                 }
             }
         }
-        for (rec, sim_variants) in video.frames.iter().zip(per_frame) {
-            let frame = pre.frame(&read_rgb(&rec.frame)?)?;
-            let mask = pre.mask(&load_ground_truth(rec)?)?;
-            let sim = match (&rec.simulation, need_sim) {
-                (Some(p), _) => Some(pre.mask(&read_gray(p)?)?),
-                (None, true) => {
-                    return Err(ModelError::Input(format!(
+        // Decoding and resizing per frame in parallel, collected in frame order.
+        let samples: Vec<Sample> = video
+            .frames
+            .par_iter()
+            .zip(per_frame.into_par_iter())
+            .map(|(rec, sim_variants)| {
+                let frame = pre.frame(&read_rgb(&rec.frame)?)?;
+                let mask = pre.mask(&load_ground_truth(rec)?)?;
+                let sim = match (&rec.simulation, need_sim) {
+                    (Some(p), _) => Some(pre.mask(&read_gray(p)?)?),
+                    (None, true) => return Err(ModelError::Input(format!(
                         "frame {} of video {} has no simulated mask, which the dual network needs",
                         rec.name, video.name
-                    )))
-                }
-                (None, false) => None,
-            };
-            out.push(Sample {
-                frame,
-                mask,
-                sim,
-                sim_variants,
-            });
-        }
+                    ))),
+                    (None, false) => None,
+                };
+                Ok(Sample {
+                    frame,
+                    mask,
+                    sim,
+                    sim_variants,
+                })
+            })
+            .collect::<Result<_>>()?;
+        out.extend(samples);
     }
     Ok(out)
 }
@@ -349,13 +355,8 @@ pub fn train_with(
         })?;
         (net, 0, f64::NEG_INFINITY)
     };
-    let trainable: Vec<(String, candle_core::Var)> = net
-        .sorted_vars()?
-        .into_iter()
-        .filter(|(k, _)| !k.ends_with(".running_mean") && !k.ends_with(".running_var"))
-        .collect();
     let mut opt = Adam::new(
-        trainable,
+        net.trainable_vars()?,
         AdamParams {
             lr: cfg.lr,
             ..AdamParams::default()
