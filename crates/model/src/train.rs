@@ -105,10 +105,7 @@ pub fn load_split_with_variants(
                 let mask = pre.mask(&load_ground_truth(rec)?)?;
                 let sim = match (&rec.simulation, need_sim) {
                     (Some(p), _) => Some(pre.mask(&read_gray(p)?)?),
-                    (None, true) => return Err(ModelError::Input(format!(
-                        "frame {} of video {} has no simulated mask, which the dual network needs",
-                        rec.name, video.name
-                    ))),
+                    (None, true) => return Err(no_sim_mask(&rec.name, &video.name)),
                     (None, false) => None,
                 };
                 Ok(Sample {
@@ -122,6 +119,13 @@ pub fn load_split_with_variants(
         out.extend(samples);
     }
     Ok(out)
+}
+
+/// The error for a frame without the simulated mask that the network needs.
+fn no_sim_mask(frame: &str, video: &str) -> ModelError {
+    ModelError::Input(format!(
+        "frame {frame} of video {video} has no simulated mask, which the dual network needs"
+    ))
 }
 
 /// Training settings (defaults: the paper's).
