@@ -71,3 +71,45 @@ pub fn synth_dataset(out: &Path, videos: usize, frames: usize, size: &str, seed:
     let (code, _, err) = kinseg(&args);
     assert_eq!(code, 0, "{err}");
 }
+
+/// `kinseg predict` of `checkpoint` on the test split of `data` (probability maps into `pred`, ground truth into
+/// `gt`), then `kinseg eval` of them into `json`: the overall median IoU and eval's stdout. Panics with the
+/// command's message if either fails.
+pub fn predict_and_eval(
+    checkpoint: &Path,
+    data: &Path,
+    pred: &Path,
+    gt: &Path,
+    json: &Path,
+) -> (f64, String) {
+    let (code, _, err) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(checkpoint),
+        "--data",
+        &s(data),
+        "--split",
+        "test",
+        "--out",
+        &s(pred),
+        "--gt-out",
+        &s(gt),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, stdout, err) = kinseg(&[
+        "eval",
+        "--pred",
+        &s(pred),
+        "--gt",
+        &s(gt),
+        "--json",
+        &s(json),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).expect("eval's JSON")).expect("JSON");
+    let median = e["overall"]["iou"]["median"]
+        .as_f64()
+        .expect("overall.iou.median in eval's JSON");
+    (median, stdout)
+}

@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-use crate::common::{kinseg, s};
+use crate::common::{kinseg, predict_and_eval, s};
 use kinseg_data::{read_gray, Dataset, Split};
 use serde_json::Value;
 
@@ -234,32 +234,13 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
 
     // The same checkpoint through `kinseg predict` + `kinseg eval` gives the report's numbers.
     let pred = dir.path().join("pred");
-    let gt = dir.path().join("gt");
-    let (code, _, stderr) = kinseg(&[
-        "predict",
-        "--checkpoint",
-        &s(&out.join("models/dual/best.safetensors")),
-        "--data",
-        &s(&out.join("data")),
-        "--out",
-        &s(&pred),
-        "--gt-out",
-        &s(&gt),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let eval_json = dir.path().join("eval.json");
-    let (code, stdout, stderr) = kinseg(&[
-        "eval",
-        "--pred",
-        &s(&pred),
-        "--gt",
-        &s(&gt),
-        "--json",
-        &s(&eval_json),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let e: Value = serde_json::from_str(&std::fs::read_to_string(&eval_json).unwrap()).unwrap();
-    let eval_median = e["overall"]["iou"]["median"].as_f64().unwrap();
+    let (eval_median, stdout) = predict_and_eval(
+        &out.join("models/dual/best.safetensors"),
+        &out.join("data"),
+        &pred,
+        &dir.path().join("gt"),
+        &dir.path().join("eval.json"),
+    );
     assert_eq!(
         eval_median,
         overall_median(tables, "iou", "no smoke", "dual"),

@@ -4,7 +4,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-use crate::common::{kinseg, s, synth_dataset};
+use crate::common::{kinseg, predict_and_eval, s, synth_dataset};
 
 use std::path::Path;
 
@@ -224,18 +224,7 @@ fn encoder_writes_stage_outputs_and_refuses_bad_weights() {
 fn the_dual_network_picks_its_mask_up_in_32_steps() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let (code, _, err) = kinseg(&[
-        "synth",
-        "--out",
-        &s(&data),
-        "--videos",
-        "4",
-        "--frames",
-        "16",
-        "--seed",
-        "9",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    synth_dataset(&data, 4, 16, "720x576", 9);
     let median = |model: &str| {
         let run = dir.path().join(model);
         let (code, _, err) = kinseg(&[
@@ -258,38 +247,14 @@ fn the_dual_network_picks_its_mask_up_in_32_steps() {
             &s(&run),
         ]);
         assert_eq!(code, 0, "{err}");
-        let (pred, gt) = (
-            dir.path().join(format!("pred_{model}")),
-            dir.path().join("gt"),
-        );
-        let (code, _, err) = kinseg(&[
-            "predict",
-            "--checkpoint",
-            &s(&run.join("best.safetensors")),
-            "--data",
-            &s(&data),
-            "--split",
-            "test",
-            "--out",
-            &s(&pred),
-            "--gt-out",
-            &s(&gt),
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let json = dir.path().join(format!("eval_{model}.json"));
-        let (code, _, err) = kinseg(&[
-            "eval",
-            "--pred",
-            &s(&pred),
-            "--gt",
-            &s(&gt),
-            "--json",
-            &s(&json),
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let e: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-        e["overall"]["iou"]["median"].as_f64().unwrap()
+        predict_and_eval(
+            &run.join("best.safetensors"),
+            &data,
+            &dir.path().join(format!("pred_{model}")),
+            &dir.path().join("gt"),
+            &dir.path().join(format!("eval_{model}.json")),
+        )
+        .0
     };
     let dual = median("dual");
     assert!(dual >= 0.5, "dual {dual}");

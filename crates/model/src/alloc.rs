@@ -3,8 +3,10 @@
 //! A training step allocates and frees the same activation and gradient buffers every step (candle returns a
 //! fresh buffer from every op). glibc's malloc serves blocks above its mmap threshold (128 KiB at start,
 //! raised on the fly) with `mmap` and gives them back with `munmap`, and trims the heap's top once more than its
-//! trim threshold is free, so the next step page-faults the same memory back in and zeroes it again: at the CPU
-//! preset that is about 11 000 page faults and a fifth of the time of a dual-network training step.
+//! trim threshold is free, so the next step page-faults the same memory back in and zeroes it again. Measured
+//! (`perf stat -e page-faults kinseg bench --model dual --width 0.125 --size 128x160 --batch 4 --train --runs 20`,
+//! 2026-12-21): 246 538 page faults without these settings, about 29 000 with them (28 826–29 027 in three
+//! runs), and the median training step 177 → 144 ms (three interleaved pairs on the 2-core development machine).
 //! [`retain_freed_memory`] sets the thresholds so that freed blocks stay in the process for reuse. It changes
 //! no numerical result; the peak resident memory stays the step's own peak plus fragmentation (measured in
 //! `benches/side_by_side.py`).
