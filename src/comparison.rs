@@ -21,7 +21,7 @@ use kinseg_metrics::{
 };
 use kinseg_model::{
     load_checkpoint, load_split_with_variants, LossKind, ModelError, ModelKind, Segmenter, SimOnly,
-    TrainConfig, TrainEvent,
+    TrainConfig, TrainEvent, TrainJob,
 };
 use serde_json::json;
 
@@ -240,14 +240,17 @@ impl MethodChoice {
     }
 }
 
+/// One network's training in a comparison: the network, its summary and its wall-clock seconds.
+type Trained = (ModelKind, kinseg_model::TrainSummary, f64);
+
 /// Progress of a comparison, for a user interface; every method does nothing by default.
 pub trait ComparisonProgress: StageProgress + Sync {
-    /// Training of `network` begins, for `epochs` epochs.
+    /// Training of `network` begins, for `epochs` epochs (several networks may train at once).
     fn training_start(&mut self, _network: &str, _epochs: usize) {}
-    /// An event of the current training.
-    fn training_event(&mut self, _event: TrainEvent) {}
-    /// The current training ends.
-    fn training_end(&mut self) {}
+    /// An event of `network`'s training.
+    fn training_event(&mut self, _network: &str, _event: TrainEvent) {}
+    /// `network`'s training ends.
+    fn training_end(&mut self, _network: &str) {}
     /// A line for the user (what was reused, how training ended).
     fn message(&mut self, _text: &str) {}
 }
@@ -400,6 +403,10 @@ pub struct Comparison {
     /// Also correct each test video's kinematics from an image-only network's predictions and test the
     /// sim-mask methods again on the corrected masks ([`crate::calibration`]).
     pub calibrate: bool,
+    /// Train the networks at the same time on the CPU, each on an equal share of the cores, where their
+    /// memory fits ([`kinseg_model::together`]: the same weights as one after the other, sooner on a small
+    /// machine); `false`: one after the other on every core.
+    pub train_together: bool,
 }
 
 impl Comparison {
@@ -524,15 +531,20 @@ impl Comparison {
                 )));
             }
             timings.record("load training data", t);
-            for &kind in &nets {
-                let t = Instant::now();
-                let summary = self.train_one(kind, &train, &val, progress)?;
-                let secs = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let (trained, together) = self.train_all(&nets, &train, &val, progress)?;
+            if together {
+                let names: Vec<&str> = nets.iter().map(|k| k.as_str()).collect();
+                timings.record(format!("train {} (at once)", names.join(", ")), t);
+            }
+            for (kind, summary, secs) in trained {
                 progress.message(&format!(
                     "{kind}: {} epochs, best validation IoU {:.4} ({secs:.0} s)",
                     summary.epochs_done, summary.best_val_iou
                 ));
-                timings.record_s(format!("train {kind}"), secs);
+                if !together {
+                    timings.record_s(format!("train {kind}"), secs);
+                }
                 training.push((
                     kind.as_str().to_string(),
                     TrainingRecord {
@@ -796,15 +808,10 @@ impl Comparison {
         Ok((source, records))
     }
 
-    fn train_one(
-        &self,
-        kind: ModelKind,
-        train: &[kinseg_model::Sample],
-        val: &[kinseg_model::Sample],
-        progress: &mut dyn ComparisonProgress,
-    ) -> Result<kinseg_model::TrainSummary> {
+    /// The training settings of `kind` under the comparison's settings.
+    fn train_config(&self, kind: ModelKind) -> TrainConfig {
         let s = &self.settings;
-        let cfg = TrainConfig {
+        TrainConfig {
             model: kind,
             width: s.width,
             input_height: s.height_px,
@@ -818,20 +825,93 @@ impl Comparison {
             threshold: s.threshold,
             seed: s.train_seed,
             recipe: s.recipe.then_some(kinseg_data::Recipe::DEFAULT),
-        };
-        let dir = model_dir(&self.out_dir, kind);
-        let resume = self.resume && kinseg_model::train::last_path(&dir).is_file();
-        progress.training_start(kind.as_str(), s.epochs);
-        let summary = kinseg_model::train_with(&cfg, train, val, &dir, resume, None, &mut |e| {
-            progress.training_event(e)
-        })
-        .map_err(|source| ComparisonError::Training {
-            network: kind.as_str().to_string(),
-            dir: dir.clone(),
+        }
+    }
+
+    /// Trains `nets` (at once where [`Self::train_together`] asks and their memory fits, else one after the
+    /// other) and returns each network's summary and wall-clock seconds ([`Trained`]), in the order of `nets`,
+    /// and whether they trained at once. Trained at
+    /// once, the networks share the cores, so each one's time limit ([`CompareSettings::max_minutes`]) is
+    /// multiplied by their number: each still gets about the computing time it would get alone.
+    fn train_all(
+        &self,
+        nets: &[ModelKind],
+        train: &[kinseg_model::Sample],
+        val: &[kinseg_model::Sample],
+        progress: &mut dyn ComparisonProgress,
+    ) -> Result<(Vec<Trained>, bool)> {
+        let mut jobs: Vec<TrainJob<'_>> = nets
+            .iter()
+            .map(|&kind| {
+                let dir = model_dir(&self.out_dir, kind);
+                TrainJob {
+                    cfg: self.train_config(kind),
+                    train,
+                    val,
+                    resume: self.resume && kinseg_model::train::last_path(&dir).is_file(),
+                    out_dir: dir,
+                    init: None,
+                }
+            })
+            .collect();
+        let training_error = |job: &TrainJob<'_>, source| ComparisonError::Training {
+            network: job.cfg.model.as_str().to_string(),
+            dir: job.out_dir.clone(),
             source: Box::new(source),
-        })?;
-        progress.training_end();
-        Ok(summary)
+        };
+        let cfgs: Vec<&TrainConfig> = jobs.iter().map(|j| &j.cfg).collect();
+        if !(self.train_together && kinseg_model::can_train_together(&cfgs)?) {
+            let mut out = Vec::new();
+            for job in &jobs {
+                let t = Instant::now();
+                progress.training_start(job.cfg.model.as_str(), job.cfg.epochs);
+                let summary = kinseg_model::train_with(
+                    &job.cfg,
+                    job.train,
+                    job.val,
+                    &job.out_dir,
+                    job.resume,
+                    None,
+                    &mut |e| progress.training_event(job.cfg.model.as_str(), e),
+                )
+                .map_err(|e| training_error(job, e))?;
+                progress.training_end(job.cfg.model.as_str());
+                out.push((job.cfg.model, summary, t.elapsed().as_secs_f64()));
+            }
+            return Ok((out, false));
+        }
+        let n = jobs.len();
+        let threads = rayon::current_num_threads();
+        for job in &mut jobs {
+            job.cfg.max_minutes = job.cfg.max_minutes.map(|m| m * n as f64);
+        }
+        let shares: Vec<String> = kinseg_model::thread_shares(threads, n)
+            .iter()
+            .map(usize::to_string)
+            .collect();
+        progress.message(&format!(
+            "training {n} networks at once on {threads} thread(s) ({} each; the same weights as one after the other, --one-at-a-time trains them in turn)",
+            shares.join(", ")
+        ));
+        for job in &jobs {
+            progress.training_start(job.cfg.model.as_str(), job.cfg.epochs);
+        }
+        let outcomes = kinseg_model::train_together(&jobs, threads, &mut |i, e| {
+            progress.training_event(jobs[i].cfg.model.as_str(), e)
+        });
+        for job in &jobs {
+            progress.training_end(job.cfg.model.as_str());
+        }
+        let trained = jobs
+            .iter()
+            .zip(outcomes)
+            .map(|(job, o)| {
+                o.result
+                    .map(|summary| (job.cfg.model, summary, o.seconds))
+                    .map_err(|e| training_error(job, e))
+            })
+            .collect::<Result<_>>()?;
+        Ok((trained, true))
     }
 }
 

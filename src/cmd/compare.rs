@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use indicatif::ProgressBar;
+use indicatif::{MultiProgress, ProgressBar};
 use kinseg::comparison::{
     CompareSettings, Comparison, ComparisonProgress, MethodChoice, Timings, CPU, PAPER, QUICK,
 };
@@ -90,6 +90,11 @@ pub struct CompareArgs {
     /// clean, with smoke and in the kinematic-noise study.
     #[arg(long)]
     calibrate: bool,
+    /// Train the networks one after the other on every core. By default on the CPU they train at the same
+    /// time, each on an equal share of the cores (where their memory fits): the same weights, sooner on a
+    /// small machine; a time limit (--max-minutes) then counts each network's minutes times their number.
+    #[arg(long)]
+    one_at_a_time: bool,
     /// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
     #[arg(long, conflicts_with = "paper")]
     quick: bool,
@@ -204,18 +209,21 @@ fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
     Ok(s)
 }
 
-/// The comparison's progress on stderr: a bar per counted stage and per training epoch, one line per message.
+/// The comparison's progress on stderr: a bar per counted stage and per training epoch (one per network
+/// when several train at once), one line per message.
 #[derive(Debug)]
 struct BarProgress {
     bar: ProgressBar,
-    training: Option<TrainProgress>,
+    group: MultiProgress,
+    training: Vec<(String, TrainProgress)>,
 }
 
 impl BarProgress {
     fn new() -> Self {
         Self {
             bar: ProgressBar::hidden(),
-            training: None,
+            group: MultiProgress::new(),
+            training: Vec::new(),
         }
     }
 }
@@ -236,18 +244,19 @@ impl StageProgress for BarProgress {
 
 impl ComparisonProgress for BarProgress {
     fn training_start(&mut self, network: &str, epochs: usize) {
-        self.training = Some(TrainProgress::new(&format!("{network} "), epochs));
+        let t = TrainProgress::in_group(&self.group, &format!("{network} "), epochs);
+        self.training.push((network.to_string(), t));
     }
 
-    fn training_event(&mut self, event: kinseg_model::TrainEvent) {
-        if let Some(t) = &mut self.training {
+    fn training_event(&mut self, network: &str, event: kinseg_model::TrainEvent) {
+        if let Some((_, t)) = self.training.iter_mut().find(|(n, _)| n == network) {
             t.on(event);
         }
     }
 
-    fn training_end(&mut self) {
-        if let Some(t) = self.training.take() {
-            t.finish();
+    fn training_end(&mut self, network: &str) {
+        if let Some(i) = self.training.iter().position(|(n, _)| n == network) {
+            self.training.remove(i).1.finish();
         }
     }
 
@@ -321,6 +330,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             resume: args.resume,
             verdict: VerdictSpec::paper(),
             calibrate: args.calibrate,
+            train_together: !args.one_at_a_time,
         };
         if several {
             progress.message(&format!("training seed {seed}"));

@@ -1,6 +1,6 @@
 //! Progress bars for long commands: on stderr, hidden when stderr is not a terminal (CI, pipes).
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// A bar of `total` steps labelled `what`; hidden when stderr is not a terminal.
 pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
@@ -24,6 +24,8 @@ pub struct TrainProgress {
     bar: ProgressBar,
     prefix: String,
     epochs: usize,
+    /// The bars of trainings that run at the same time, drawn together.
+    group: Option<MultiProgress>,
 }
 
 impl TrainProgress {
@@ -33,6 +35,15 @@ impl TrainProgress {
             bar: ProgressBar::hidden(),
             prefix: prefix.to_string(),
             epochs,
+            group: None,
+        }
+    }
+
+    /// A reporter whose bars are drawn in `group`, with those of other trainings running at the same time.
+    pub fn in_group(group: &MultiProgress, prefix: &str, epochs: usize) -> Self {
+        Self {
+            group: Some(group.clone()),
+            ..Self::new(prefix, epochs)
         }
     }
 
@@ -42,10 +53,14 @@ impl TrainProgress {
         match event {
             TrainEvent::EpochStart { epoch, steps } => {
                 self.bar.finish_and_clear();
-                self.bar = progress_bar(
+                let bar = progress_bar(
                     steps as u64,
                     &format!("{}epoch {}/{}", self.prefix, epoch + 1, self.epochs),
                 );
+                self.bar = match &self.group {
+                    Some(g) if !bar.is_hidden() => g.add(bar),
+                    _ => bar,
+                };
             }
             TrainEvent::Step { loss, iou, .. } => {
                 self.bar.set_message(format!("loss {loss:.4} IoU {iou:.3}"));
@@ -58,12 +73,17 @@ impl TrainProgress {
                 improved,
             } => {
                 self.bar.finish_and_clear();
-                eprintln!(
+                let line = format!(
                     "{}epoch {}: train loss {train_loss:.4}, validation IoU {val_iou:.4}{}",
                     self.prefix,
                     epoch + 1,
                     if improved { " (best)" } else { "" }
                 );
+                // Above the group's bars when they are drawn; a plain line otherwise (and in logs).
+                match &self.group {
+                    Some(g) if !g.is_hidden() && g.println(&line).is_ok() => {}
+                    _ => eprintln!("{line}"),
+                }
             }
         }
     }

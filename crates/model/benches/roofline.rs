@@ -26,8 +26,22 @@
 //!
 //! Three more runs over the next ten minutes measured the gemm at 67–87 GFLOP/s. In them single passes ran
 //! between 11 and 157 GFLOP/s, some above the gemm rate of the same run. The VM's throughput moves by 2× from
-//! minute to minute, so on it the shares are not trustworthy, and no figure is committed. Run this on a machine
-//! whose gemm rate is stable from run to run.
+//! minute to minute, so on it the shares are not trustworthy, and no figure was committed that day.
+//!
+//! 2026-12-22, the same VM, quiet: gemm f32 2048³ 159.8 GFLOP/s before the convolutions and 162.5 after (stable),
+//! copy 27.3 GB/s. `docs/figures/roofline.svg` is this run's figure.
+//!
+//! | convolution (batch 2) | forward | grad input | grad weight |
+//! |---|---:|---:|---:|
+//! | 3×3 64→64 @128×160 | 136.5 (84 %) | 127.8 (79 %) | 125.7 (77 %) |
+//! | 3×3 256→256 @64×80 | 159.4 (98 %) | 160.0 (99 %) | 160.5 (99 %) |
+//! | 1×1 256→64 @64×80 | 160.1 (99 %) | 148.3 (91 %) | 116.2 (72 %) |
+//! | 7×7/2 3→64 @256×320 | 101.7 (63 %) | 106.3 (65 %) | 95.1 (59 %) |
+//! | 3×3/2 128→128 @64×80 | 129.1 (79 %) | 126.3 (78 %) | 120.6 (74 %) |
+//! | T4×4/2 128→32 @128×160 | 81.0 (50 %) | 79.7 (49 %) | 86.3 (53 %) |
+//! | T3×3/2 256→32 @128×160 | 132.2 (81 %) | 102.7 (63 %) | 142.4 (88 %) |
+//!
+//! Run this on a machine whose gemm rate is stable from run to run (the before and after rates say so).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;

@@ -84,6 +84,16 @@ pub enum ModelError {
         /// Width multiplier.
         multiplier: f64,
     },
+    /// The threads of a training could not be started.
+    #[error("cannot start {threads} training thread(s) for {model}: {reason}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// Network (its name).
+        model: String,
+        /// What the system said.
+        reason: String,
+    },
     /// Dataset reading or preprocessing failed.
     #[error(transparent)]
     Data(#[from] kinseg_data::DataError),

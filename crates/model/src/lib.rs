@@ -36,6 +36,7 @@ pub mod registry;
 pub mod resnet;
 pub mod segmenter;
 pub mod ternausnet;
+pub mod together;
 pub mod train;
 
 pub use arch::{Architecture, EncoderArch, NetModule};
@@ -50,8 +51,9 @@ pub use loss::LossKind;
 pub use net::{default_device, frames_to_tensor, masks_to_tensor, Network};
 pub use registry::{architectures, ModelKind, ARCHITECTURES};
 pub use segmenter::{ProbabilityMap, Segmenter, SimOnly};
+pub use together::{can_train_together, thread_shares, train_together, JobOutcome, TrainJob};
 pub use train::{
     available_memory_bytes, check_memory, estimate_training_bytes, load_split,
-    load_split_with_variants, train, train_with, validate, EncoderInit, Sample, TrainConfig,
-    TrainEvent, TrainSummary,
+    load_split_with_variants, memory_for_training_bytes, train, train_with, validate, EncoderInit,
+    Sample, TrainConfig, TrainEvent, TrainSummary,
 };

@@ -652,6 +652,19 @@ pub fn available_memory_bytes() -> Option<f64> {
     Some(avail)
 }
 
+/// The memory training may use (bytes): `KINSEG_MEMORY_BYTES` when set, else [`available_memory_bytes`];
+/// `None` when neither says.
+pub fn memory_for_training_bytes() -> Result<Option<f64>> {
+    match std::env::var("KINSEG_MEMORY_BYTES") {
+        Ok(v) => Ok(Some(v.trim().parse::<f64>().map_err(|_| {
+            ModelError::Input(format!(
+                "KINSEG_MEMORY_BYTES={v:?}: expected a number of bytes"
+            ))
+        })?)),
+        Err(_) => Ok(available_memory_bytes()),
+    }
+}
+
 /// Refuses a configuration whose training step would not fit in the available memory (on the CPU; a GPU's
 /// memory is not checked here), with the estimate, what is available and what to change. The environment
 /// variable `KINSEG_MEMORY_BYTES` overrides the available memory (for tests and batch schedulers).
@@ -659,15 +672,7 @@ pub fn check_memory(cfg: &TrainConfig) -> Result<()> {
     if !matches!(crate::net::default_device(), candle_core::Device::Cpu) {
         return Ok(());
     }
-    let available = match std::env::var("KINSEG_MEMORY_BYTES") {
-        Ok(v) => Some(v.trim().parse::<f64>().map_err(|_| {
-            ModelError::Input(format!(
-                "KINSEG_MEMORY_BYTES={v:?}: expected a number of bytes"
-            ))
-        })?),
-        Err(_) => available_memory_bytes(),
-    };
-    let Some(available) = available else {
+    let Some(available) = memory_for_training_bytes()? else {
         return Ok(());
     };
     let needed = estimate_training_bytes(cfg)?;

@@ -649,3 +649,80 @@ fn training_is_deterministic_and_honours_the_time_budget() {
         );
     }
 }
+
+#[test]
+fn networks_trained_at_once_end_with_the_weights_of_one_after_the_other() {
+    let samples = toy_samples(4, 64, 64, 8);
+    let cfg = |model, seed| kinseg_model::TrainConfig {
+        model,
+        width: 0.125,
+        input_height: 64,
+        input_width: 64,
+        epochs: 2,
+        batch: 2,
+        seed,
+        recipe: Some(kinseg_data::Recipe::DEFAULT),
+        ..Default::default()
+    };
+    let cfgs = [cfg(ModelKind::DUAL, 3), cfg(ModelKind::RASNET, 4)];
+    let alone = tempfile::tempdir().unwrap();
+    let together = tempfile::tempdir().unwrap();
+    for (i, c) in cfgs.iter().enumerate() {
+        kinseg_model::train(
+            c,
+            &samples,
+            &samples,
+            &alone.path().join(i.to_string()),
+            false,
+            &mut |_| {},
+        )
+        .unwrap();
+    }
+    let jobs: Vec<kinseg_model::TrainJob<'_>> = cfgs
+        .iter()
+        .enumerate()
+        .map(|(i, c)| kinseg_model::TrainJob {
+            cfg: c.clone(),
+            train: &samples,
+            val: &samples,
+            out_dir: together.path().join(i.to_string()),
+            resume: false,
+            init: None,
+        })
+        .collect();
+    // Events reach the caller's thread, each job's in its own order.
+    let mut events: Vec<Vec<kinseg_model::TrainEvent>> = vec![Vec::new(); jobs.len()];
+    let outcomes = kinseg_model::train_together(&jobs, 1, &mut |i, e| events[i].push(e));
+    assert_eq!(outcomes.len(), 2);
+    for (i, o) in outcomes.iter().enumerate() {
+        let summary = o.result.as_ref().unwrap();
+        assert_eq!(summary.epochs_done, 2);
+        assert!(o.seconds > 0.0);
+        // 4 samples in batches of 2: per epoch a start, two steps and the validation.
+        assert_eq!(events[i].len(), 2 * 4, "job {i}");
+        assert!(matches!(
+            events[i][0],
+            kinseg_model::TrainEvent::EpochStart { epoch: 0, steps: 2 }
+        ));
+        for f in ["best.safetensors", "last.safetensors", "best.json"] {
+            let name = format!("{i}/{f}");
+            assert_eq!(
+                std::fs::read(alone.path().join(&name)).unwrap(),
+                std::fs::read(together.path().join(&name)).unwrap(),
+                "{name}: trained at once differs from trained alone"
+            );
+        }
+    }
+    // A failing job does not stop the other; its error comes back in its place.
+    let mut bad = jobs[1].clone();
+    bad.cfg.lr = -1.0;
+    let both = [jobs[0].clone(), bad];
+    let outcomes = kinseg_model::train_together(&both, 1, &mut |_, _| {});
+    assert!(outcomes[0].result.is_ok());
+    let err = outcomes[1].result.as_ref().unwrap_err().to_string();
+    assert!(err.contains("learning rate -1"), "{err}");
+    assert_eq!(kinseg_model::thread_shares(2, 3), [1, 1, 1]);
+    assert_eq!(kinseg_model::thread_shares(4, 3), [2, 1, 1]);
+    assert_eq!(kinseg_model::thread_shares(16, 3), [6, 5, 5]);
+    assert_eq!(kinseg_model::thread_shares(8, 1), [8]);
+}

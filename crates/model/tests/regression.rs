@@ -170,3 +170,57 @@ fn dual_paper_is_bit_identical() {
         ],
     );
 }
+
+/// Eval-mode outputs of every network are the same bits whether frames go through one at a time, in
+/// batches of 3 or all 8 together: each output element's sums run over the same terms in the same order
+/// whatever the batch, so inference and validation may batch as they like.
+#[test]
+fn eval_outputs_do_not_depend_on_the_batch_size() {
+    let (n, s) = (8usize, 64usize);
+    let x: Vec<f32> = (0..n * 3 * s * s)
+        .map(|i| ((i * 53 % 97) as f32 / 24.0) - 2.0)
+        .collect();
+    let x = Tensor::from_vec(x, (n, 3, s, s), &Device::Cpu).unwrap();
+    let sim: Vec<f32> = (0..n * s * s)
+        .map(|i| f32::from(u8::from((i * 7 / s + i / (s * s)) % 5 < 2)))
+        .collect();
+    let sim = Tensor::from_vec(sim, (n, 1, s, s), &Device::Cpu).unwrap();
+    for kind in [
+        ModelKind::TERNAUSNET11,
+        ModelKind::RASNET,
+        ModelKind::DUAL,
+        ModelKind::DUAL_PAPER,
+    ] {
+        let net = Network::new_on(kind, Width::new(0.125).unwrap(), 3, Device::Cpu).unwrap();
+        let run = |lo: usize, len: usize| {
+            let xs = x.narrow(0, lo, len).unwrap();
+            let ss = sim.narrow(0, lo, len).unwrap();
+            let sims = kind.needs_sim_mask().then_some(&ss);
+            net.forward_t(&xs, sims, false)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
+        let whole = run(0, n);
+        for chunk in [1usize, 3] {
+            let mut parts = Vec::new();
+            let mut lo = 0;
+            while lo < n {
+                let len = chunk.min(n - lo);
+                parts.extend(run(lo, len));
+                lo += len;
+            }
+            let differ = whole
+                .iter()
+                .zip(&parts)
+                .filter(|(a, b)| a.to_bits() != b.to_bits())
+                .count();
+            assert_eq!(
+                differ, 0,
+                "{kind}: batches of {chunk} against one batch of {n}"
+            );
+        }
+    }
+}
