@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates docs/results-synthetic.md: runs the README's main command (three training seeds) on a fresh
 # synthetic dataset and copies its report here (summary.json, report.json, each seed's report and figures under
-# docs/results-synthetic/), so no number in the page is typed by hand. `docs/make_results.sh --from DIR` copies
+# docs/results-synthetic/), so no number in the page is typed by hand; docs/results-synthetic-tried.md (prose
+# without numbers: what was tried for the checks that fail) follows the report. `docs/make_results.sh --from DIR` copies
 # the report of a finished run of the README command in DIR instead of running it. Run it
 # from a clean, committed checkout: the report names the commit and the machine it came from.
 #
@@ -42,6 +43,11 @@ if [[ "$name" == results-synthetic ]]; then
         cat "$out"/report.md
         echo
         echo "Each seed's full report: $(for d in "$out"/seed*/; do n=$(basename "$d"); printf '[%s](%s/%s.md) ' "$n" "$name" "$n"; done)"
+        # What was tried for the checks that fail: prose without numbers, kept beside this script.
+        if [[ -f "docs/$name-tried.md" ]]; then
+            echo
+            cat "docs/$name-tried.md"
+        fi
     } > "docs/$name.md"
     for d in "$out"/seed*/; do
         n=$(basename "$d")

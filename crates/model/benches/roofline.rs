@@ -28,7 +28,7 @@
 //! between 11 and 157 GFLOP/s, some above the gemm rate of the same run. The VM's throughput moves by 2× from
 //! minute to minute, so on it the shares are not trustworthy, and no figure was committed that day.
 //!
-//! 2026-12-22, the same VM, quiet: gemm f32 2048³ 159.8 GFLOP/s before the convolutions and 162.5 after (stable),
+//! 2026-12-22, a 2-core AMD EPYC VM with AVX2 but no AVX-512 (the VM's CPU changes between days), quiet: gemm f32 2048³ 159.8 GFLOP/s before the convolutions and 162.5 after (stable),
 //! copy 27.3 GB/s. `docs/figures/roofline.svg` is this run's figure.
 //!
 //! | convolution (batch 2) | forward | grad input | grad weight |
