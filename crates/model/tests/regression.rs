@@ -6,6 +6,14 @@
 //! The expected values are the independent source: they were recorded with the code as it was before the
 //! networks moved behind the `Architecture` trait and checkpoints into one file (the `enum Net` version of
 //! `Network`), and must not change unless the arithmetic is meant to change.
+//!
+//! They hold per kind of CPU, not across kinds: the `gemm` crate chooses its kernels (AVX2 or AVX-512) and its
+//! blocking (from the cache sizes the CPU reports) at run time, and with them the order of the long sums of a
+//! convolution. The same code gives other bits on another kind of CPU (the seeded initialisation excepted). Two
+//! kinds are recorded: the 2-core AMD EPYC VM with AVX-512 (the values as first recorded) and the 2-core AMD EPYC
+//! VM with AVX2 but no AVX-512 (recorded on 2026-12-22 by a clean-clone CI run of commit ab192c9, whose
+//! arithmetic is that of dd10364, which held the AVX-512 values). On a CPU of another kind these tests fail and
+//! say so; record its values only from code whose values hold on a recorded kind.
 
 use candle_core::{Device, Tensor};
 use kinseg_model::layers::Width;
@@ -120,12 +128,29 @@ fn hashes(kind: ModelKind) -> [u64; 5] {
     [init, eval, fwd, stepped, hash_vars(&back)]
 }
 
-fn check(kind: ModelKind, expected: [u64; 5]) {
+/// Whether this CPU is of the AVX-512 kind (else the AVX2 kind) of the module's header.
+fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Checks `kind`'s hashes against those recorded on this kind of CPU: `on_avx512` with AVX-512, `on_avx2`
+/// without.
+fn check(kind: ModelKind, on_avx512: [u64; 5], on_avx2: [u64; 5]) {
+    let expected = if avx512() { on_avx512 } else { on_avx2 };
     let got = hashes(kind);
     assert_eq!(
         got.map(|h| format!("{h:#018x}")),
         expected.map(|h| format!("{h:#018x}")),
-        "{kind}: [init, eval forward, train forward, after one step, reloaded]"
+        "{kind}: [init, eval forward, train forward, after one step, reloaded], against the values recorded on \
+         a CPU {} AVX-512 (values hold per kind of CPU: see the module's header)",
+        if avx512() { "with" } else { "without" }
     );
 }
 
@@ -139,6 +164,13 @@ fn ternausnet11_is_bit_identical() {
             0x98217710d82dc3b0,
             0xe09e833effa68742,
             0xe09e833effa68742,
+        ],
+        [
+            0x122762cf554fadfd,
+            0x98217710d82dc3b0,
+            0x98217710d82dc3b0,
+            0xecc676a99b350b64,
+            0xecc676a99b350b64,
         ],
     );
 }
@@ -154,6 +186,13 @@ fn rasnet_is_bit_identical() {
             0x3229caa12f64e9a3,
             0x3229caa12f64e9a3,
         ],
+        [
+            0xde170c8bd3d6f6d7,
+            0x7e9e693b9dc74920,
+            0x8fe54d4a32f3926c,
+            0xc4890e376a266346,
+            0xc4890e376a266346,
+        ],
     );
 }
 
@@ -167,6 +206,13 @@ fn dual_paper_is_bit_identical() {
             0xdef89cd3658e8f51,
             0xe09d69e5557dcce7,
             0xe09d69e5557dcce7,
+        ],
+        [
+            0xf7c865f110423e87,
+            0x138564b4e9bebcd0,
+            0x14f284d2fdce92b6,
+            0x4e895dfc15e7a51c,
+            0x4e895dfc15e7a51c,
         ],
     );
 }
