@@ -16,6 +16,22 @@ Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (defaul
 kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
 
 # Past runs
+2026-12-22 18:36 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512 (torch reports AVX2; the runs below were on
+the same VM when it had AVX-512), in a slow phase (kinseg and PyTorch both ~1.5× slower than at 00:01), PyTorch
+2.16.0 (2 threads), kinseg with the test-phase work of that evening (no kernel changed since the 00:01 run). 3 rounds ×
+(1 + 5) repetitions, best median per side. TernausNet-11 at width 1.0 is slower than PyTorch on AVX2 (forward
+1.08×, training step 1.09×); every other cell is at most PyTorch's time, and peak memory is lower in every cell.
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 1242.6 | 1155.5 | 1.08 | 3842.1 | 3531.1 | 1.09 | 994 | 2259 |
+| width 1.0, 256×320, batch 2 | rasnet | 508.3 | 652.4 | 0.78 | 1644.6 | 1993.5 | 0.82 | 1222 | 2211 |
+| width 1.0, 256×320, batch 2 | dual | 1275.1 | 1350.7 | 0.94 | 3977.5 | 4242.3 | 0.94 | 1992 | 3312 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 29.3 | 31.1 | 0.94 | 83.7 | 87.3 | 0.96 | 72 | 888 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 23.7 | 26.8 | 0.88 | 75.2 | 107.6 | 0.70 | 84 | 884 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 35.9 | 49.2 | 0.73 | 117.2 | 151.5 | 0.77 | 113 | 927 |
+
+Before it, on the AVX-512 VM:
 2026-12-22 00:01 UTC, the same 2-core AMD EPYC in a quick phase, PyTorch 2.16.0 (2 threads), kinseg as committed
 with this table (fused Adam, freed memory kept, no zero-filled gradient accumulators, `bench` on kinseg's Adam);
 "dual" is kinseg's `DUAL` on both sides. 3 rounds × (1 + 5) repetitions, best median per side. Every forward

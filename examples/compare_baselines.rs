@@ -23,7 +23,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use kinseg::{BaseError, Experiment, NoiseStudy, SmokeSpec};
+use kinseg::{BaseError, Experiment, InputCache, NoiseStudy, SmokeSpec};
 use kinseg_data::{
     generate, read_gray, Dataset, RenderedSimulation, RendererFactory, SimMaskSource, Split,
     SynthConfig, SynthJob, Video,
@@ -70,6 +70,7 @@ fn run_experiment(
         overlays: false,
         only: None,
         oracle: None,
+        inputs: InputCache::default(),
     };
     let outcome = experiment.run(data, test, sims, &|_| {})?;
     for report in &outcome.reports {

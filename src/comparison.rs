@@ -26,7 +26,9 @@ use kinseg_model::{
 use serde_json::json;
 
 use crate::calibration::{add_methods, calibrated_reports, predict_targets, CalibrationRecord};
-use crate::experiment::{Experiment, ExperimentError, Outcome, SmokeSpec, StageProgress};
+use crate::experiment::{
+    Experiment, ExperimentError, InputCache, Outcome, SmokeSpec, StageProgress,
+};
 use crate::noise::{noise_simulation, NoiseStudy};
 use crate::reliance::MaskReliance;
 use crate::verdict::VerdictSpec;
@@ -573,6 +575,7 @@ impl Comparison {
             overlays: true,
             only: None,
             oracle: Some((s.height_px as u32, s.width_px as u32)),
+            inputs: InputCache::default(),
         };
         for m in &self.methods {
             exp.methods.push(match m {
@@ -742,6 +745,7 @@ impl Comparison {
             overlays: false,
             only: None,
             oracle: None,
+            inputs: exp.inputs.clone(),
         };
         let calibrator = VideoCalibrator {
             options: CalibrationOptions {

@@ -9,13 +9,14 @@
 //! `predict` + `eval` give the same numbers.
 
 use std::borrow::Cow;
-use std::collections::BTreeMap;
-use std::path::Path;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use image::{imageops, GrayImage, Luma, RgbImage};
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_rgb, Crop, DataError, Preprocess, SimMaskSource,
-    Video,
+    add_smoke, frame_seed, load_ground_truth, read_rgb, resample, Crop, DataError, FrameRecord,
+    Preprocess, SimMaskSource, Video,
 };
 use kinseg_metrics::{
     overlay_grid, score_all, FrameInfo, GridOptions, Metric, MetricsError, Report, Threshold,
@@ -50,7 +51,7 @@ pub enum ExperimentError {
 pub type Result<T> = std::result::Result<T, ExperimentError>;
 
 /// The size a method sees its input at.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum InputSize {
     /// The frame as recorded (the sim-only baseline: its mask is already at the ground truth's resolution).
     Native,
@@ -99,7 +100,7 @@ pub struct SmokeSpec {
 }
 
 /// A test condition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Condition {
     /// The frames as recorded.
     Clean,
@@ -138,6 +139,106 @@ pub struct Experiment {
     /// Add the [`ORACLE`] row: the ground truth itself sent through the networks' path at this input size
     /// (H×W: nearest down into the crop, bilinear back, 8 bits, the threshold), the protocol's ceiling.
     pub oracle: Option<(u32, u32)>,
+    /// The network inputs of earlier runs, reused by later ones ([`InputCache`]; `InputCache::default()` for a
+    /// fresh one). Runs on other masks ([`Experiment::rerun_sim_methods`]) share it.
+    pub inputs: InputCache,
+}
+
+/// Network inputs prepared once and reused by later runs of an experiment: the frames of every batch cropped,
+/// resized to a method's input size and, in the smoky condition, smoked. The noise study and the mask-reliance
+/// rows run the sim-mask methods again on the same frames under the same conditions, with other masks only, so
+/// decoding, smoke and resizing are done once instead of once per run. The reuse cannot change a score: the
+/// preparation is deterministic, and entries are keyed by the frames' files, the condition and its smoke, the
+/// input size and the crop. The cache stops taking entries at its budget ([`InputCache::DEFAULT_BUDGET_BYTES`]
+/// unless made [`InputCache::with_budget`]); batches beyond it are prepared again each run.
+#[derive(Clone, Default)]
+pub struct InputCache {
+    inner: Arc<Mutex<CacheInner>>,
+}
+
+struct CacheInner {
+    entries: HashMap<InputKey, Arc<PreparedFrames>>,
+    bytes: usize,
+    budget: usize,
+}
+
+impl Default for CacheInner {
+    fn default() -> Self {
+        Self {
+            entries: HashMap::new(),
+            bytes: 0,
+            budget: InputCache::DEFAULT_BUDGET_BYTES,
+        }
+    }
+}
+
+#[derive(PartialEq, Eq, Hash)]
+struct InputKey {
+    frames: Vec<PathBuf>,
+    condition: Condition,
+    /// The smoke's seed and the bits of its intensity, in the smoky condition.
+    smoke: Option<(u64, u64)>,
+    input: InputSize,
+    crop: Option<(u32, u32, u32, u32)>,
+}
+
+impl InputCache {
+    /// The most bytes of prepared frames kept by default (1 GiB; the README command's 160 test frames take
+    /// 20 MB at 128×160 in both conditions).
+    pub const DEFAULT_BUDGET_BYTES: usize = 1 << 30;
+
+    /// An empty cache that keeps at most `bytes` of prepared frames (0: none, every run prepares its own).
+    pub fn with_budget(bytes: usize) -> Self {
+        Self {
+            inner: Arc::new(Mutex::new(CacheInner {
+                budget: bytes,
+                ..CacheInner::default()
+            })),
+        }
+    }
+
+    fn get(&self, key: &InputKey) -> Option<Arc<PreparedFrames>> {
+        let inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        inner.entries.get(key).cloned()
+    }
+
+    fn put(&self, key: InputKey, frames: &Arc<PreparedFrames>) {
+        let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let bytes = frames.bytes();
+        if inner.bytes + bytes <= inner.budget {
+            inner.bytes += bytes;
+            inner.entries.insert(key, Arc::clone(frames));
+        }
+    }
+
+    /// Bytes of prepared frames held.
+    pub fn bytes(&self) -> usize {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner()).bytes
+    }
+
+    /// Batches held (one per batch of frames, condition and input size).
+    pub fn len(&self) -> usize {
+        self.inner
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .entries
+            .len()
+    }
+
+    /// Whether no batch is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl std::fmt::Debug for InputCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        f.debug_struct("InputCache")
+            .field("entries", &inner.entries.len())
+            .field("bytes", &inner.bytes)
+            .finish()
+    }
 }
 
 /// A source of simulated masks made on demand (one run of [`Experiment::rerun_sim_methods`]).
@@ -168,6 +269,7 @@ impl std::fmt::Debug for Experiment {
             .field("overlays", &self.overlays)
             .field("only", &self.only)
             .field("oracle", &self.oracle)
+            .field("inputs", &self.inputs)
             .finish()
     }
 }
@@ -205,33 +307,29 @@ pub fn predict_at_ground_truth(
     batch.predict(seg, gt_size)
 }
 
-/// A batch of raw frames (and simulated masks) as the methods of one [`InputSize`] see it: prepared once and
-/// shared by every method of that size (frames Catmull–Rom, masks nearest, inside the video's crop).
-struct PreparedBatch<'a> {
-    frames: Cow<'a, [RgbImage]>,
-    sims: Option<Cow<'a, [GrayImage]>>,
+/// The frames of a batch as the methods of one [`InputSize`] see them (Catmull–Rom inside the video's crop),
+/// prepared once for every method of that size, and kept by the [`InputCache`] for later runs.
+struct PreparedFrames {
+    frames: Vec<RgbImage>,
     /// The raw frames' size (width, height).
     frame_size: (u32, u32),
     /// Where a method's output goes back into the frame (x, y, width, height); `None` for native input (the
     /// output is resized to the ground truth as a whole).
     crop: Option<(u32, u32, u32, u32)>,
+    /// The preprocessing of the masks to match (`None`: native).
+    pre: Option<Preprocess>,
 }
 
-impl<'a> PreparedBatch<'a> {
-    fn new(
-        input: InputSize,
-        frames: &'a [RgbImage],
-        sims: Option<&'a [GrayImage]>,
-        crop: Option<Crop>,
-    ) -> Result<Self> {
+impl PreparedFrames {
+    fn new(input: InputSize, frames: &[RgbImage], crop: Option<Crop>) -> Result<Self> {
         let frame_size = frames.first().map_or((0, 0), |f| f.dimensions());
         let (fw, fh) = frame_size;
         Ok(match input {
             InputSize::Native => Self {
-                frames: Cow::Borrowed(frames),
-                sims: sims.map(Cow::Borrowed),
+                frames: frames.to_vec(),
                 frame_size,
                 crop: None,
+                pre: None,
             },
             InputSize::Resized { height, width } => {
                 let pre = Preprocess {
@@ -243,25 +341,56 @@ impl<'a> PreparedBatch<'a> {
                     .par_iter()
                     .map(|f| pre.frame(f))
                     .collect::<std::result::Result<_, _>>()?;
-                let small_sims: Option<Vec<GrayImage>> = sims
-                    .map(|s| s.par_iter().map(|m| pre.mask(m)).collect())
-                    .transpose()?;
                 Self {
-                    frames: Cow::Owned(small),
-                    sims: small_sims.map(Cow::Owned),
+                    frames: small,
                     frame_size,
                     crop: Some(match pre.crop {
                         Some(c) => (c.x, c.y, c.width, c.height),
                         None => (0, 0, fw, fh),
                     }),
+                    pre: Some(pre),
                 }
             }
         })
     }
 
+    fn bytes(&self) -> usize {
+        self.frames.iter().map(|f| f.as_raw().len()).sum()
+    }
+}
+
+/// A batch's prepared frames with the simulated masks of this run, resized to match (nearest).
+struct PreparedBatch<'a> {
+    frames: Arc<PreparedFrames>,
+    sims: Option<Cow<'a, [GrayImage]>>,
+}
+
+impl<'a> PreparedBatch<'a> {
+    fn new(
+        input: InputSize,
+        frames: &[RgbImage],
+        sims: Option<&'a [GrayImage]>,
+        crop: Option<Crop>,
+    ) -> Result<Self> {
+        Self::with_frames(Arc::new(PreparedFrames::new(input, frames, crop)?), sims)
+    }
+
+    fn with_frames(frames: Arc<PreparedFrames>, sims: Option<&'a [GrayImage]>) -> Result<Self> {
+        let sims = match (frames.pre, sims) {
+            (_, None) => None,
+            (None, Some(s)) => Some(Cow::Borrowed(s)),
+            (Some(pre), Some(s)) => Some(Cow::Owned(
+                s.par_iter()
+                    .map(|m| pre.mask(m))
+                    .collect::<std::result::Result<Vec<_>, _>>()?,
+            )),
+        };
+        Ok(Self { frames, sims })
+    }
+
     /// `seg`'s probability maps of this batch as 8-bit images of `gt_size` (width, height).
     fn predict(&self, seg: &dyn Segmenter, gt_size: (u32, u32)) -> Result<Vec<GrayImage>> {
-        if self.frames.is_empty() {
+        if self.frames.frames.is_empty() {
             return Ok(Vec::new());
         }
         let sims = if seg.needs_sim_mask() {
@@ -272,8 +401,8 @@ impl<'a> PreparedBatch<'a> {
             None
         };
         let (gw, gh) = gt_size;
-        let Some((cx, cy, cw, ch)) = self.crop else {
-            let probs = seg.predict(&self.frames, sims)?;
+        let Some((cx, cy, cw, ch)) = self.frames.crop else {
+            let probs = seg.predict(&self.frames.frames, sims)?;
             return Ok(probs
                 .par_iter()
                 .map(|p| {
@@ -281,14 +410,14 @@ impl<'a> PreparedBatch<'a> {
                     if g.dimensions() == (gw, gh) {
                         g
                     } else {
-                        imageops::resize(&g, gw, gh, imageops::FilterType::Triangle)
+                        resample::resize_gray(&g, gw, gh, resample::Filter::Triangle)
                     }
                 })
                 .collect());
         };
-        let probs = seg.predict(&self.frames, sims)?;
+        let probs = seg.predict(&self.frames.frames, sims)?;
         // The crop is in frame pixels; the ground truth may differ in size only if the dataset is broken.
-        let (fw, fh) = self.frame_size;
+        let (fw, fh) = self.frames.frame_size;
         if (gw, gh) != (fw, fh) {
             return Err(ExperimentError::Invalid(format!(
                 "ground truth {gw}×{gh} and frame {fw}×{fh} differ in size"
@@ -301,8 +430,11 @@ impl<'a> PreparedBatch<'a> {
                 let inside = if g.dimensions() == (cw, ch) {
                     g
                 } else {
-                    imageops::resize(&g, cw, ch, imageops::FilterType::Triangle)
+                    resample::resize_gray(&g, cw, ch, resample::Filter::Triangle)
                 };
+                if (cx, cy, cw, ch) == (0, 0, gw, gh) {
+                    return inside;
+                }
                 let mut full = GrayImage::from_pixel(gw, gh, Luma([0]));
                 imageops::replace(&mut full, &inside, i64::from(cx), i64::from(cy));
                 full
@@ -370,6 +502,43 @@ struct Scores {
     frames: Vec<FrameInfo>,
     /// [metric][method] → per-frame scores.
     values: Vec<Vec<Vec<f64>>>,
+}
+
+/// A batch's raw frames, decoded on first use, and smoked on first use of the smoky condition.
+struct ChunkFrames<'c> {
+    chunk: &'c [FrameRecord],
+    smoke: Option<SmokeSpec>,
+    clean: Option<Vec<RgbImage>>,
+    smoky: Option<Vec<RgbImage>>,
+}
+
+impl ChunkFrames<'_> {
+    fn get(&mut self, condition: Condition) -> Result<&[RgbImage]> {
+        if self.clean.is_none() {
+            let decoded = self
+                .chunk
+                .par_iter()
+                .map(|r| read_rgb(&r.frame))
+                .collect::<std::result::Result<Vec<_>, _>>()?;
+            self.clean = Some(decoded);
+        }
+        let clean = self.clean.as_deref().unwrap_or_default();
+        match (condition, self.smoke) {
+            (Condition::Smoke, Some(s)) => {
+                if self.smoky.is_none() {
+                    let mut f = clean.to_vec();
+                    f.par_iter_mut()
+                        .zip(self.chunk.par_iter())
+                        .try_for_each(|(img, rec)| {
+                            add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)
+                        })?;
+                    self.smoky = Some(f);
+                }
+                Ok(self.smoky.as_deref().unwrap_or_default())
+            }
+            _ => Ok(clean),
+        }
+    }
 }
 
 /// The methods an [`Experiment`] keeps while its sim-mask methods are lent to another run
@@ -444,6 +613,7 @@ impl Experiment {
             overlays: false,
             only: self.only,
             oracle: None,
+            inputs: self.inputs.clone(),
         };
         let mut reports = Vec::with_capacity(runs.len());
         let result = (|| -> Result<()> {
@@ -488,6 +658,33 @@ impl Experiment {
         }
         result?;
         Ok(reports)
+    }
+
+    /// The frames of `raw`'s batch under `condition` as methods of `input` see them: from the cache, or
+    /// prepared (and then cached).
+    fn prepared(
+        &self,
+        raw: &mut ChunkFrames<'_>,
+        condition: Condition,
+        input: InputSize,
+        crop: Option<Crop>,
+    ) -> Result<Arc<PreparedFrames>> {
+        let key = InputKey {
+            frames: raw.chunk.iter().map(|r| r.frame.clone()).collect(),
+            condition,
+            smoke: match (condition, raw.smoke) {
+                (Condition::Smoke, Some(s)) => Some((s.seed, s.alpha.to_bits())),
+                _ => None,
+            },
+            input,
+            crop: crop.map(|c| (c.x, c.y, c.width, c.height)),
+        };
+        if let Some(hit) = self.inputs.get(&key) {
+            return Ok(hit);
+        }
+        let frames = Arc::new(PreparedFrames::new(input, raw.get(condition)?, crop)?);
+        self.inputs.put(key, &frames);
+        Ok(frames)
     }
 
     /// The conditions this experiment runs.
@@ -565,10 +762,6 @@ impl Experiment {
             for (c0, chunk) in video.frames.chunks(self.batch).enumerate() {
                 let first = c0 * self.batch;
                 // Per frame in parallel (decoding, smoke, resizing, scoring), collected in frame order.
-                let clean: Vec<RgbImage> = chunk
-                    .par_iter()
-                    .map(|r| read_rgb(&r.frame))
-                    .collect::<std::result::Result<_, _>>()?;
                 let gts: Vec<GrayImage> = chunk
                     .par_iter()
                     .map(load_ground_truth)
@@ -592,21 +785,14 @@ impl Experiment {
                         gt_size.1
                     )));
                 }
+                // The raw frames, decoded (and smoked) only when a batch is not in the cache or for overlays.
+                let mut raw = ChunkFrames {
+                    chunk,
+                    smoke: self.smoke,
+                    clean: None,
+                    smoky: None,
+                };
                 for (ci, &condition) in conditions.iter().enumerate() {
-                    let smoky;
-                    let frames: &[RgbImage] = match (condition, self.smoke) {
-                        (Condition::Smoke, Some(s)) => {
-                            let mut f = clean.clone();
-                            f.par_iter_mut()
-                                .zip(chunk.par_iter())
-                                .try_for_each(|(img, rec)| {
-                                    add_smoke(img, frame_seed(s.seed, &rec.name), s.alpha)
-                                })?;
-                            smoky = f;
-                            &smoky
-                        }
-                        _ => &clean,
-                    };
                     let mut preds = Vec::with_capacity(self.methods.len());
                     // Each input size's frames and masks are prepared once, for every method of that size.
                     let mut prepared: Vec<(InputSize, PreparedBatch)> = Vec::new();
@@ -615,10 +801,10 @@ impl Experiment {
                         let at = match prepared.iter().position(|(i, _)| *i == input) {
                             Some(at) => at,
                             None => {
-                                prepared.push((
-                                    input,
-                                    PreparedBatch::new(input, frames, sim_masks, video.crop)?,
-                                ));
+                                let frames =
+                                    self.prepared(&mut raw, condition, input, video.crop)?;
+                                prepared
+                                    .push((input, PreparedBatch::with_frames(frames, sim_masks)?));
                                 prepared.len() - 1
                             }
                         };
@@ -626,12 +812,9 @@ impl Experiment {
                     }
                     if let Some((height, width)) = self.oracle {
                         let oracle = SimOnly::at(height, width);
-                        let batch = PreparedBatch::new(
-                            InputSize::of(&oracle),
-                            frames,
-                            Some(&gts),
-                            video.crop,
-                        )?;
+                        let input = InputSize::of(&oracle);
+                        let frames = self.prepared(&mut raw, condition, input, video.crop)?;
+                        let batch = PreparedBatch::with_frames(frames, Some(&gts))?;
                         preds.push(batch.predict(&oracle, gt_size)?);
                     }
                     // scored[k][mi]: frame k's scores of method mi, one per metric.
@@ -670,6 +853,7 @@ impl Experiment {
                                 .zip(&preds)
                                 .map(|(m, p)| (m.name(), &p[k]))
                                 .collect();
+                            let frames = raw.get(condition)?;
                             overlays.insert(
                                 (video.name.clone(), condition),
                                 overlay_grid(
@@ -719,6 +903,132 @@ impl Experiment {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kinseg_model::ProbabilityMap;
+
+    /// A method that reads both inputs: the probability of tool rises where the frame is dark (the synthetic
+    /// tools are darker than tissue) and, when it uses masks, where the simulated mask is set; at a resized
+    /// input.
+    struct DarkOrMask {
+        name: &'static str,
+        size: (u32, u32),
+        uses_mask: bool,
+    }
+
+    impl Segmenter for DarkOrMask {
+        fn name(&self) -> &str {
+            self.name
+        }
+        fn needs_sim_mask(&self) -> bool {
+            self.uses_mask
+        }
+        fn input_size(&self) -> Option<(u32, u32)> {
+            Some(self.size)
+        }
+        fn predict(
+            &self,
+            frames: &[RgbImage],
+            sims: Option<&[GrayImage]>,
+        ) -> kinseg_model::Result<Vec<ProbabilityMap>> {
+            Ok(frames
+                .iter()
+                .enumerate()
+                .map(|(i, f)| {
+                    ProbabilityMap::from_fn(f.width(), f.height(), |x, y| {
+                        let p = f.get_pixel(x, y).0;
+                        let dark = 1.0 - p.iter().map(|&c| f32::from(c)).sum::<f32>() / 765.0;
+                        let p = match sims {
+                            Some(s) => {
+                                0.5 * dark + 0.5 * f32::from(s[i].get_pixel(x, y).0[0]) / 255.0
+                            }
+                            None => dark,
+                        };
+                        Luma([p.clamp(0.0, 1.0)])
+                    })
+                })
+                .collect())
+        }
+    }
+
+    fn cached_experiment(inputs: InputCache) -> Experiment {
+        Experiment {
+            methods: vec![
+                Box::new(DarkOrMask {
+                    name: "with-mask",
+                    size: (64, 80),
+                    uses_mask: true,
+                }),
+                Box::new(DarkOrMask {
+                    name: "image-only",
+                    size: (32, 40),
+                    uses_mask: false,
+                }),
+            ],
+            metrics: vec![kinseg_metrics::metric_by_name("iou").unwrap()],
+            smoke: Some(SmokeSpec {
+                seed: 3,
+                alpha: 0.6,
+            }),
+            threshold: Threshold::new(0.3).unwrap(),
+            batch: 2,
+            reference: None,
+            overlays: false,
+            only: None,
+            oracle: Some((64, 80)),
+            inputs,
+        }
+    }
+
+    #[test]
+    fn cached_inputs_give_the_scores_of_inputs_prepared_afresh() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data");
+        let cfg = kinseg_data::SynthConfig {
+            videos: 3,
+            frames: 3,
+            width: 160,
+            height: 128,
+            seed: 2,
+            ..kinseg_data::SynthConfig::default()
+        };
+        kinseg_data::generate(&data, &cfg, Default::default(), &|| {}).unwrap();
+        let ds = kinseg_data::Dataset::open(&data).unwrap();
+        let test: Vec<&Video> = ds.split(kinseg_data::Split::Test).collect();
+        let frames: usize = test.iter().map(|v| v.frames.len()).sum();
+        let run = |exp: &Experiment| {
+            exp.run(&data, &test, &kinseg_data::SimulationFiles, &|_| {})
+                .unwrap()
+                .reports
+        };
+
+        // Nothing cached: every run prepares its own inputs.
+        let none = cached_experiment(InputCache::with_budget(0));
+        let fresh = run(&none);
+        assert!(none.inputs.is_empty());
+        assert_eq!(none.inputs.bytes(), 0);
+
+        // Cached: the first run fills the cache (two batches of two frames or fewer per video, two conditions,
+        // two input sizes: the oracle shares 64×80), the second reads it and adds nothing.
+        let exp = cached_experiment(InputCache::default());
+        let first = run(&exp);
+        let batches: usize = test.iter().map(|v| v.frames.len().div_ceil(2)).sum();
+        assert_eq!(exp.inputs.len(), batches * 2 * 2);
+        let per_condition = frames * (64 * 80 * 3 + 32 * 40 * 3);
+        assert_eq!(exp.inputs.bytes(), 2 * per_condition);
+        let second = run(&exp);
+        assert_eq!(exp.inputs.len(), batches * 2 * 2);
+        assert_eq!(first, fresh);
+        assert_eq!(second, fresh);
+        // The scores are not trivial: the frames and the masks both matter, and smoke changes them.
+        let scores = fresh[0].scores("image-only").unwrap();
+        assert_eq!(scores.len(), 2 * frames);
+        assert_ne!(
+            &scores[..frames],
+            &scores[frames..],
+            "smoke changes the image-only scores"
+        );
+        assert_ne!(fresh[0].scores("with-mask"), fresh[0].scores("image-only"));
+        assert!(scores.iter().all(|&v| v > 0.0 && v < 1.0), "{scores:?}");
+    }
 
     #[test]
     fn border_contact_is_judged_inside_the_crop() {

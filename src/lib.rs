@@ -28,8 +28,8 @@ pub mod summary;
 pub mod verdict;
 
 pub use experiment::{
-    predict_at_ground_truth, Condition, Experiment, ExperimentError, InputSize, Outcome,
-    SimSourceFn, SmokeSpec, StageProgress, ORACLE,
+    predict_at_ground_truth, Condition, Experiment, ExperimentError, InputCache, InputSize,
+    Outcome, SimSourceFn, SmokeSpec, StageProgress, ORACLE,
 };
 pub use noise::{
     noise_simulation, perturbed_simulation, BaseError, NoiseRow, NoiseStudy, SimsAtLevel,

@@ -26,6 +26,10 @@ pub struct Provenance {
     pub os: String,
     /// Architecture (`std::env::consts::ARCH`).
     pub arch: String,
+    /// The widest vector unit of the CPU that the matrix products use (`avx512f`, `avx2` or `sse2` on x86-64;
+    /// `None` elsewhere). The `gemm` crate picks its kernels and blocking by it at run time, so trained weights
+    /// and scores are the same to the bit only between machines with the same one.
+    pub vector_unit: Option<String>,
     /// Date and time of the report, UTC, RFC 3339 to the second (`2026-12-24T00:00:00Z`).
     pub date_utc: Option<String>,
     /// The command line, arguments joined by spaces.
@@ -61,9 +65,30 @@ impl Provenance {
             memory_gib,
             os: std::env::consts::OS.to_string(),
             arch: std::env::consts::ARCH.to_string(),
+            vector_unit: vector_unit().map(str::to_string),
             date_utc,
             command: std::env::args().collect::<Vec<_>>().join(" "),
         }
+    }
+}
+
+/// The widest x86-64 vector unit the CPU has of those `gemm` dispatches on (`None` on other architectures).
+pub fn vector_unit() -> Option<&'static str> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        Some(if std::arch::is_x86_feature_detected!("avx512f") {
+            "avx512f"
+        } else if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            "avx2"
+        } else {
+            "sse2"
+        })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        None
     }
 }
 
@@ -144,6 +169,7 @@ mod tests {
             "kinseg_version",
             "memory_gib",
             "os",
+            "vector_unit",
             "worktree_modified",
         ];
         let mut got = keys.clone();

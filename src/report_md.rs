@@ -33,13 +33,14 @@ pub fn markdown(
     let _ = writeln!(md, "## Run\n");
     let _ = writeln!(
         md,
-        "- commit `{}`{}; kinseg {}\n- machine: {} ({} cores, {} GiB), {} {}\n- date (UTC): {}\n- command: `{}`\n- dataset: `{}`",
+        "- commit `{}`{}; kinseg {}\n- machine: {} ({} cores, {} GiB, vector unit {}), {} {}\n- date (UTC): {}\n- command: `{}`\n- dataset: `{}`",
         p("commit"),
         if provenance["worktree_modified"] == json!(true) { " (with uncommitted changes)" } else { "" },
         p("kinseg_version"),
         p("cpu"),
         p("cores"),
         p("memory_gib"),
+        p("vector_unit"),
         p("os"),
         p("arch"),
         p("date_utc"),
@@ -232,6 +233,7 @@ mod tests {
             memory_gib: Some(7.5),
             os: "linux".into(),
             arch: "x86_64".into(),
+            vector_unit: Some("avx2".into()),
             date_utc: Some("2026-12-24T00:00:00Z".into()),
             command: "kinseg compare --quick".into(),
         }
@@ -249,7 +251,7 @@ mod tests {
         );
         let expected_run = "## Run\n\n\
             - commit `unknown`; kinseg 0.1.0\n\
-            - machine: unknown (2 cores, 7.5 GiB), linux x86_64\n\
+            - machine: unknown (2 cores, 7.5 GiB, vector unit avx2), linux x86_64\n\
             - date (UTC): 2026-12-24T00:00:00Z\n\
             - command: `kinseg compare --quick`\n\
             - dataset: `/data/set`\n\

@@ -9,7 +9,7 @@ use std::any::Any;
 use candle_core::{Device, Module, Tensor};
 use candle_nn::VarBuilder;
 use image::GrayImage;
-use kinseg::{Experiment, NoiseStudy, SmokeSpec};
+use kinseg::{Experiment, InputCache, NoiseStudy, SmokeSpec};
 use kinseg_data::{
     generate, read_gray, Dataset, SimMaskSource, SimulationFiles, Split, SynthConfig,
 };
@@ -156,6 +156,7 @@ fn a_network_and_a_metric_from_outside_the_crates_run_through_experiment() {
         overlays: false,
         only: None,
         oracle: None,
+        inputs: InputCache::default(),
     };
     let outcome = exp.run(&data, &test, &SimulationFiles, &|_| {}).unwrap();
     let agreement = outcome.report("agreement").unwrap();

@@ -10,6 +10,7 @@ pub mod ingest;
 pub mod manifest;
 pub mod preprocess;
 pub mod recording;
+pub mod resample;
 pub mod sim_masks;
 pub mod smoke;
 pub mod synth;

@@ -2,7 +2,7 @@
 //! (256 × 320 by default). Frames resize with Catmull–Rom (bicubic, better than bilinear), masks with nearest
 //! neighbour so they stay binary.
 
-use image::imageops::{self, FilterType};
+use crate::resample::{self, Filter};
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
 
@@ -189,22 +189,20 @@ impl Preprocess {
         Ok(())
     }
 
-    /// Crops and resizes a frame (Catmull–Rom).
+    /// Crops and resizes a frame (Catmull–Rom; [`crate::resample`], bit for bit `image`'s resize of the crop).
     pub fn frame(&self, frame: &RgbImage) -> Result<RgbImage, DataError> {
         let (w, h) = frame.dimensions();
         self.check(w, h)?;
-        let view = match self.crop {
-            Some(c) => imageops::crop_imm(frame, c.x, c.y, c.width, c.height).to_image(),
-            None => frame.clone(),
+        let rect = match self.crop {
+            Some(c) => (c.x, c.y, c.width, c.height),
+            None => (0, 0, w, h),
         };
-        if view.dimensions() == (self.width, self.height) {
-            return Ok(view);
-        }
-        Ok(imageops::resize(
-            &view,
+        Ok(resample::resize_rgb(
+            frame,
+            rect,
             self.width,
             self.height,
-            FilterType::CatmullRom,
+            Filter::CatmullRom,
         ))
     }
 

@@ -22,6 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use super::plan::{mix, SynthConfig, VideoPlan};
 use super::texture::lerp3;
 use crate::error::DataError;
+use crate::resample::round_to_u8;
 
 #[inline]
 fn hash_noise(seed: u64, i: u64) -> f32 {
@@ -271,7 +272,7 @@ pub(super) fn render_frame(
             let px = frame.get_pixel_mut(x as u32, y as u32);
             for (c, (out, v)) in px.0.iter_mut().zip(tissue_c).enumerate() {
                 let n = noise_amp * hash_noise(frame_seed, base_i + c as u64);
-                *out = (v + n).round().clamp(0.0, 255.0) as u8;
+                *out = round_to_u8(v + n);
             }
             let gp = green.get_pixel_mut(x as u32, y as u32);
             for (c, (out, v)) in gp.0.iter_mut().zip(green_c).enumerate() {
@@ -280,7 +281,7 @@ pub(super) fn render_frame(
                 } else {
                     0.0
                 };
-                *out = (v + n).round().clamp(0.0, 255.0) as u8;
+                *out = round_to_u8(v + n);
             }
         }
     }
