@@ -157,7 +157,7 @@ pub struct InputCache {
 }
 
 struct CacheInner {
-    entries: HashMap<InputKey, Arc<PreparedFrames>>,
+    entries: HashMap<InputKey, Arc<PreparedFrames<'static>>>,
     bytes: usize,
     budget: usize,
 }
@@ -197,12 +197,12 @@ impl InputCache {
         }
     }
 
-    fn get(&self, key: &InputKey) -> Option<Arc<PreparedFrames>> {
+    fn get(&self, key: &InputKey) -> Option<Arc<PreparedFrames<'static>>> {
         let inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         inner.entries.get(key).cloned()
     }
 
-    fn put(&self, key: InputKey, frames: &Arc<PreparedFrames>) {
+    fn put(&self, key: InputKey, frames: &Arc<PreparedFrames<'static>>) {
         let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let bytes = frames.bytes();
         if inner.bytes + bytes <= inner.budget {
@@ -308,9 +308,10 @@ pub fn predict_at_ground_truth(
 }
 
 /// The frames of a batch as the methods of one [`InputSize`] see them (Catmull–Rom inside the video's crop),
-/// prepared once for every method of that size, and kept by the [`InputCache`] for later runs.
-struct PreparedFrames {
-    frames: Vec<RgbImage>,
+/// prepared once for every method of that size, and kept by the [`InputCache`] for later runs (owned there;
+/// native frames are borrowed from the caller otherwise).
+struct PreparedFrames<'a> {
+    frames: Cow<'a, [RgbImage]>,
     /// The raw frames' size (width, height).
     frame_size: (u32, u32),
     /// Where a method's output goes back into the frame (x, y, width, height); `None` for native input (the
@@ -320,13 +321,13 @@ struct PreparedFrames {
     pre: Option<Preprocess>,
 }
 
-impl PreparedFrames {
-    fn new(input: InputSize, frames: &[RgbImage], crop: Option<Crop>) -> Result<Self> {
+impl<'a> PreparedFrames<'a> {
+    fn new(input: InputSize, frames: &'a [RgbImage], crop: Option<Crop>) -> Result<Self> {
         let frame_size = frames.first().map_or((0, 0), |f| f.dimensions());
         let (fw, fh) = frame_size;
         Ok(match input {
             InputSize::Native => Self {
-                frames: frames.to_vec(),
+                frames: Cow::Borrowed(frames),
                 frame_size,
                 crop: None,
                 pre: None,
@@ -342,7 +343,7 @@ impl PreparedFrames {
                     .map(|f| pre.frame(f))
                     .collect::<std::result::Result<_, _>>()?;
                 Self {
-                    frames: small,
+                    frames: Cow::Owned(small),
                     frame_size,
                     crop: Some(match pre.crop {
                         Some(c) => (c.x, c.y, c.width, c.height),
@@ -354,6 +355,16 @@ impl PreparedFrames {
         })
     }
 
+    /// The same frames, owned (a copy of borrowed native frames), to keep in the cache.
+    fn into_owned(self) -> PreparedFrames<'static> {
+        PreparedFrames {
+            frames: Cow::Owned(self.frames.into_owned()),
+            frame_size: self.frame_size,
+            crop: self.crop,
+            pre: self.pre,
+        }
+    }
+
     fn bytes(&self) -> usize {
         self.frames.iter().map(|f| f.as_raw().len()).sum()
     }
@@ -361,21 +372,21 @@ impl PreparedFrames {
 
 /// A batch's prepared frames with the simulated masks of this run, resized to match (nearest).
 struct PreparedBatch<'a> {
-    frames: Arc<PreparedFrames>,
+    frames: Arc<PreparedFrames<'a>>,
     sims: Option<Cow<'a, [GrayImage]>>,
 }
 
 impl<'a> PreparedBatch<'a> {
     fn new(
         input: InputSize,
-        frames: &[RgbImage],
+        frames: &'a [RgbImage],
         sims: Option<&'a [GrayImage]>,
         crop: Option<Crop>,
     ) -> Result<Self> {
         Self::with_frames(Arc::new(PreparedFrames::new(input, frames, crop)?), sims)
     }
 
-    fn with_frames(frames: Arc<PreparedFrames>, sims: Option<&'a [GrayImage]>) -> Result<Self> {
+    fn with_frames(frames: Arc<PreparedFrames<'a>>, sims: Option<&'a [GrayImage]>) -> Result<Self> {
         let sims = match (frames.pre, sims) {
             (_, None) => None,
             (None, Some(s)) => Some(Cow::Borrowed(s)),
@@ -668,7 +679,7 @@ impl Experiment {
         condition: Condition,
         input: InputSize,
         crop: Option<Crop>,
-    ) -> Result<Arc<PreparedFrames>> {
+    ) -> Result<Arc<PreparedFrames<'static>>> {
         let key = InputKey {
             frames: raw.chunk.iter().map(|r| r.frame.clone()).collect(),
             condition,
@@ -682,7 +693,7 @@ impl Experiment {
         if let Some(hit) = self.inputs.get(&key) {
             return Ok(hit);
         }
-        let frames = Arc::new(PreparedFrames::new(input, raw.get(condition)?, crop)?);
+        let frames = Arc::new(PreparedFrames::new(input, raw.get(condition)?, crop)?.into_owned());
         self.inputs.put(key, &frames);
         Ok(frames)
     }

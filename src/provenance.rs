@@ -65,30 +65,10 @@ impl Provenance {
             memory_gib,
             os: std::env::consts::OS.to_string(),
             arch: std::env::consts::ARCH.to_string(),
-            vector_unit: vector_unit().map(str::to_string),
+            vector_unit: kinseg_model::ops::vector_unit().map(str::to_string),
             date_utc,
             command: std::env::args().collect::<Vec<_>>().join(" "),
         }
-    }
-}
-
-/// The widest x86-64 vector unit the CPU has of those `gemm` dispatches on (`None` on other architectures).
-pub fn vector_unit() -> Option<&'static str> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        Some(if std::arch::is_x86_feature_detected!("avx512f") {
-            "avx512f"
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            "avx2"
-        } else {
-            "sse2"
-        })
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        None
     }
 }
 

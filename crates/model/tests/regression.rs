@@ -130,14 +130,7 @@ fn hashes(kind: ModelKind) -> [u64; 5] {
 
 /// Whether this CPU is of the AVX-512 kind (else the AVX2 kind) of the module's header.
 fn avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    kinseg_model::ops::vector_unit() == Some("avx512f")
 }
 
 /// Checks `kind`'s hashes against those recorded on this kind of CPU: `on_avx512` with AVX-512, `on_avx2`

@@ -376,3 +376,25 @@ impl candle_core::CustomOp2 for ReluGrad {
 pub(crate) fn relu_grad(grad: &Tensor, res: &Tensor) -> Result<Tensor> {
     grad.apply_op2_no_bwd(res, &ReluGrad)
 }
+
+/// The widest x86-64 vector unit the CPU has of those `gemm` dispatches on (`avx512f`, `avx2` or `sse2`; `None`
+/// on other architectures). `gemm` picks its kernels and blocking by it at run time, so the bits of every
+/// convolution, and of what is trained with them, hold per vector unit (the regression tests, `provenance`).
+pub fn vector_unit() -> Option<&'static str> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        Some(if std::arch::is_x86_feature_detected!("avx512f") {
+            "avx512f"
+        } else if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            "avx2"
+        } else {
+            "sse2"
+        })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        None
+    }
+}
