@@ -16,6 +16,28 @@ Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (defaul
 kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
 
 # Past runs
+2026-12-23 14:29 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512, quiet, PyTorch 2.16.0 (2 threads), kinseg
+with the stride-1 im2col copying a tap's rows at once, the 2×2 max-pool fast path and small im2col / col2im chunks
+run on one thread (the same bits: the regression hashes hold, and the README command's seed 0 reproduces
+docs/results-synthetic/). 3 rounds × (1 + 5) repetitions, best median per side. Every cell is at most PyTorch's
+time except TernausNet-11's training step at the CPU preset (1.10×; kinseg's three rounds 88.1 / 75.7 / 67.9 ms
+against PyTorch's 65.7 / 61.6 / 64.5); peak memory is lower in every cell.
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 922.0 | 950.9 | 0.97 | 2912.5 | 3066.7 | 0.95 | 994 | 2325 |
+| width 1.0, 256×320, batch 2 | rasnet | 393.5 | 540.1 | 0.73 | 1267.9 | 1588.4 | 0.80 | 1223 | 2238 |
+| width 1.0, 256×320, batch 2 | dual | 903.9 | 1045.1 | 0.86 | 2936.0 | 3405.6 | 0.86 | 2029 | 3306 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 18.4 | 25.4 | 0.72 | 67.9 | 61.6 | 1.10 | 74 | 904 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 17.4 | 25.0 | 0.70 | 59.8 | 80.1 | 0.75 | 85 | 899 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 29.1 | 40.7 | 0.72 | 89.4 | 115.3 | 0.77 | 114 | 952 |
+
+Half an hour earlier (13:58), the same code gave the same picture, with that cell at 1.03× (61.7 against 60.2 ms); the
+other cells were within 0.05 of the ratios above. At 13:24, before these changes, TernausNet-11 was 0.94 / 0.97
+at width 1.0 and 0.75 / 1.16 at the CPU preset (67.1 against 57.8 ms). On this VM a cell near 1.0 moves between
+runs by as much as these changes gain.
+
+Before it:
 2026-12-22 18:36 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512 (torch reports AVX2; the runs below were on
 the same VM when it had AVX-512), in a slow phase (kinseg and PyTorch both ~1.5× slower than at 00:01), PyTorch
 2.16.0 (2 threads), kinseg with the test-phase work of that evening (no kernel changed since the 00:01 run). 3 rounds ×

@@ -80,6 +80,11 @@ impl MaxPool {
         best
     }
 
+    /// Whether this is the 2×2 stride-2 unpadded window (TernausNet's pools), which has a fast path.
+    fn is_2x2(&self) -> bool {
+        self.k == 2 && self.stride == 2 && self.pad == 0
+    }
+
     fn fwd<T: Real>(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let d = self.dims(l.dims())?;
         let x = elems::<T>(s, l)?;
@@ -90,6 +95,10 @@ impl MaxPool {
             .zip(x.par_chunks(pi.max(1)))
             .with_min_len(min_len)
             .for_each(|(yp, xp)| {
+                if self.is_2x2() {
+                    pool_2x2(xp, &d, |oy, ox, _, v| yp[oy * d.wo + ox] = v);
+                    return;
+                }
                 for oy in 0..d.ho {
                     for ox in 0..d.wo {
                         yp[oy * d.wo + ox] = xp[self.argmax(xp, &d, oy, ox)];
@@ -100,6 +109,29 @@ impl MaxPool {
         dims[2] = d.ho;
         dims[3] = d.wo;
         Ok(out(y, dims))
+    }
+}
+
+/// Visits every 2×2 stride-2 window of one plane: `f(oy, ox, index of its first maximum, that maximum)`, the
+/// maximum chosen as [`MaxPool::argmax`] chooses it (row-major, replaced only by a strictly larger value).
+fn pool_2x2<T: Real>(xp: &[T], d: &Dims, mut f: impl FnMut(usize, usize, usize, T)) {
+    for oy in 0..d.ho {
+        let (o0, o1) = (2 * oy * d.w, (2 * oy + 1) * d.w);
+        let (r0, r1) = (&xp[o0..o0 + d.w], &xp[o1..o1 + d.w]);
+        for ox in 0..d.wo {
+            let x0 = 2 * ox;
+            let (mut i, mut m) = (o0 + x0, r0[x0]);
+            if r0[x0 + 1] > m {
+                (i, m) = (o0 + x0 + 1, r0[x0 + 1]);
+            }
+            if r1[x0] > m {
+                (i, m) = (o1 + x0, r1[x0]);
+            }
+            if r1[x0 + 1] > m {
+                (i, m) = (o1 + x0 + 1, r1[x0 + 1]);
+            }
+            f(oy, ox, i, m);
+        }
     }
 }
 
@@ -160,6 +192,13 @@ impl CustomOp2 for MaxPoolGrad {
                 .zip(x.par_chunks(pi.max(1)).zip(g.par_chunks(po.max(1))))
                 .with_min_len(min_len)
                 .for_each(|(dp, (xp, gp))| {
+                    if op.is_2x2() {
+                        // One window per input element: `0 + g`, as the general path adds it to zero.
+                        pool_2x2(xp, &d, |oy, ox, i, _| {
+                            dp[i] = T::zero() + gp[oy * d.wo + ox]
+                        });
+                        return;
+                    }
                     for oy in 0..d.ho {
                         for ox in 0..d.wo {
                             dp[op.argmax(xp, &d, oy, ox)] += gp[oy * d.wo + ox];
@@ -175,4 +214,48 @@ impl CustomOp2 for MaxPoolGrad {
 /// Max-pools an N×C×H×W f32/f64 CPU tensor (differentiable).
 pub(crate) fn max_pool(x: &Tensor, k: usize, stride: usize, pad: usize) -> Result<Tensor> {
     x.apply_op1(MaxPool { k, stride, pad })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 2×2 fast path picks the window element the general path picks, on planes with ties, NaN, ±0 and
+    /// ±∞, of even and odd sizes (floor mode drops the last row or column).
+    #[test]
+    fn the_2x2_path_picks_what_the_general_path_picks() {
+        let op = MaxPool {
+            k: 2,
+            stride: 2,
+            pad: 0,
+        };
+        let pool = [
+            1.0f32,
+            -0.0,
+            0.0,
+            f32::NAN,
+            1.0,
+            f32::INFINITY,
+            -2.0,
+            f32::NEG_INFINITY,
+            3.0,
+        ];
+        let mut windows = 0;
+        for (h, w) in [(2, 2), (4, 6), (5, 7), (3, 2)] {
+            let d = op.dims(&[1, 1, h, w]).unwrap();
+            for seed in 0..50usize {
+                let xp: Vec<f32> = (0..h * w)
+                    .map(|i| pool[(i * 7 + seed * 13 + i * i * seed) % pool.len()])
+                    .collect();
+                pool_2x2(&xp, &d, |oy, ox, i, v| {
+                    let want = op.argmax(&xp, &d, oy, ox);
+                    assert_eq!(i, want, "{h}×{w} seed {seed} window ({oy}, {ox})");
+                    assert_eq!(v.to_bits(), xp[want].to_bits());
+                    windows += 1;
+                });
+            }
+        }
+        // 50 planes each of 1 + 6 + 6 + 1 windows.
+        assert_eq!(windows, 50 * 14);
+    }
 }

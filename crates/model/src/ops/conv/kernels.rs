@@ -102,82 +102,153 @@ fn valid_cols(kx: usize, g: &ConvGeom) -> (usize, usize) {
 }
 
 /// Fills `col` (kdim × t, t = (oy1 − oy0)·wo) with the patches of output rows `oy0..oy1` of one image.
+/// Parallel over channels when the chunk is large enough to pay for the tasks.
 fn im2col<T: Real>(g: &ConvGeom, x: &[T], oy0: usize, oy1: usize, col: &mut [T]) {
     let t = (oy1 - oy0) * g.wo;
     let kk = g.k * g.k;
     let plane = g.h * g.w;
-    col.par_chunks_mut(kk * t)
-        .zip(x.par_chunks(plane))
-        .for_each(|(cc, xc)| {
-            for ky in 0..g.k {
-                for kx in 0..g.k {
-                    let row = &mut cc[(ky * g.k + kx) * t..][..t];
-                    let (lo, hi) = valid_cols(kx, g);
-                    for oy in oy0..oy1 {
-                        let dst = &mut row[(oy - oy0) * g.wo..][..g.wo];
-                        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
-                        if iy < 0 || iy as usize >= g.h {
-                            dst.fill(T::zero());
-                            continue;
-                        }
-                        let src = &xc[iy as usize * g.w..][..g.w];
-                        dst[..lo].fill(T::zero());
-                        dst[hi..].fill(T::zero());
-                        if lo < hi {
-                            let ix0 = lo * g.stride + kx - g.pad;
-                            if g.stride == 1 {
-                                dst[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
-                            } else {
-                                for (d, s) in dst[lo..hi]
-                                    .iter_mut()
-                                    .zip(src[ix0..].iter().step_by(g.stride))
-                                {
-                                    *d = *s;
-                                }
-                            }
-                        }
-                    }
+    let fill = |(cc, xc): (&mut [T], &[T])| {
+        for ky in 0..g.k {
+            for kx in 0..g.k {
+                let row = &mut cc[(ky * g.k + kx) * t..][..t];
+                if g.stride == 1 && g.wo == g.w {
+                    im2col_tap_same(g, xc, oy0, oy1, ky, kx, row);
+                } else {
+                    im2col_tap(g, xc, oy0, oy1, ky, kx, row);
                 }
             }
-        });
+        }
+    };
+    if kk * t * g.cin >= PAR_MIN {
+        col.par_chunks_mut(kk * t)
+            .zip(x.par_chunks(plane))
+            .for_each(fill);
+    } else {
+        col.chunks_mut(kk * t).zip(x.chunks(plane)).for_each(fill);
+    }
 }
 
-/// Adds the patches in `col` (kdim × t, output rows `oy0..oy1`) back into one image's input gradient.
+/// One tap's row of [`im2col`] (one channel, kernel offset `(ky, kx)`), any stride and padding.
+fn im2col_tap<T: Real>(
+    g: &ConvGeom,
+    xc: &[T],
+    oy0: usize,
+    oy1: usize,
+    ky: usize,
+    kx: usize,
+    row: &mut [T],
+) {
+    let (lo, hi) = valid_cols(kx, g);
+    for oy in oy0..oy1 {
+        let dst = &mut row[(oy - oy0) * g.wo..][..g.wo];
+        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
+        if iy < 0 || iy as usize >= g.h {
+            dst.fill(T::zero());
+            continue;
+        }
+        let src = &xc[iy as usize * g.w..][..g.w];
+        dst[..lo].fill(T::zero());
+        dst[hi..].fill(T::zero());
+        if lo < hi {
+            let ix0 = lo * g.stride + kx - g.pad;
+            if g.stride == 1 {
+                dst[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
+            } else {
+                for (d, s) in dst[lo..hi]
+                    .iter_mut()
+                    .zip(src[ix0..].iter().step_by(g.stride))
+                {
+                    *d = *s;
+                }
+            }
+        }
+    }
+}
+
+/// [`im2col_tap`] for stride 1 with "same" padding (output width = input width, so `wo == w`): the tap's
+/// rows are one shifted copy of the input's rows, copied at once; then the columns and rows that fall in the
+/// padding are zeroed. Writes exactly what [`im2col_tap`] writes.
+fn im2col_tap_same<T: Real>(
+    g: &ConvGeom,
+    xc: &[T],
+    oy0: usize,
+    oy1: usize,
+    ky: usize,
+    kx: usize,
+    row: &mut [T],
+) {
+    let w = g.w;
+    let (lo, hi) = valid_cols(kx, g);
+    // Output rows whose input row oy + ky − pad lies in [0, h).
+    let a = g.pad.saturating_sub(ky).clamp(oy0, oy1);
+    let b = (g.h + g.pad).saturating_sub(ky).clamp(a, oy1);
+    row[..(a - oy0) * w].fill(T::zero());
+    row[(b - oy0) * w..].fill(T::zero());
+    if a == b {
+        return;
+    }
+    if lo < hi {
+        // dst[(oy − oy0)·w + ox] = x[(oy + ky − pad)·w + ox + kx − pad] over [a, b) × [0, w), clipped to the
+        // plane; the clipped elements are boundary columns, zeroed below.
+        let dst = &mut row[(a - oy0) * w..(b - oy0) * w];
+        let start = ((a + ky - g.pad) * w + kx) as isize - g.pad as isize;
+        let (skip, src0) = if start < 0 {
+            ((-start) as usize, 0)
+        } else {
+            (0, start as usize)
+        };
+        let skip = skip.min(dst.len());
+        let len = (dst.len() - skip).min(xc.len().saturating_sub(src0));
+        dst[skip..skip + len].copy_from_slice(&xc[src0..src0 + len]);
+    }
+    for r in row[(a - oy0) * w..(b - oy0) * w].chunks_exact_mut(w) {
+        r[..lo].fill(T::zero());
+        r[hi..].fill(T::zero());
+    }
+}
+
+/// Adds the patches in `col` (kdim × t, output rows `oy0..oy1`) back into one image's input gradient (in
+/// parallel over channels when the chunk is large enough to pay for the tasks).
 fn col2im<T: Real>(g: &ConvGeom, col: &[T], oy0: usize, oy1: usize, dx: &mut [T]) {
     let t = (oy1 - oy0) * g.wo;
     let kk = g.k * g.k;
     let plane = g.h * g.w;
-    dx.par_chunks_mut(plane)
-        .zip(col.par_chunks(kk * t))
-        .for_each(|(xc, cc)| {
-            for ky in 0..g.k {
-                for kx in 0..g.k {
-                    let row = &cc[(ky * g.k + kx) * t..][..t];
-                    let (lo, hi) = valid_cols(kx, g);
-                    if lo >= hi {
+    let add = |(xc, cc): (&mut [T], &[T])| {
+        for ky in 0..g.k {
+            for kx in 0..g.k {
+                let row = &cc[(ky * g.k + kx) * t..][..t];
+                let (lo, hi) = valid_cols(kx, g);
+                if lo >= hi {
+                    continue;
+                }
+                for oy in oy0..oy1 {
+                    let iy = (oy * g.stride + ky) as isize - g.pad as isize;
+                    if iy < 0 || iy as usize >= g.h {
                         continue;
                     }
-                    for oy in oy0..oy1 {
-                        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
-                        if iy < 0 || iy as usize >= g.h {
-                            continue;
+                    let src = &row[(oy - oy0) * g.wo..][lo..hi];
+                    let dst = &mut xc[iy as usize * g.w..][..g.w];
+                    let ix0 = lo * g.stride + kx - g.pad;
+                    if g.stride == 1 {
+                        for (d, s) in dst[ix0..ix0 + (hi - lo)].iter_mut().zip(src) {
+                            *d += *s;
                         }
-                        let src = &row[(oy - oy0) * g.wo..][lo..hi];
-                        let dst = &mut xc[iy as usize * g.w..][..g.w];
-                        let ix0 = lo * g.stride + kx - g.pad;
-                        if g.stride == 1 {
-                            for (d, s) in dst[ix0..ix0 + (hi - lo)].iter_mut().zip(src) {
-                                *d += *s;
-                            }
-                        } else {
-                            for (d, s) in dst[ix0..].iter_mut().step_by(g.stride).zip(src) {
-                                *d += *s;
-                            }
+                    } else {
+                        for (d, s) in dst[ix0..].iter_mut().step_by(g.stride).zip(src) {
+                            *d += *s;
                         }
                     }
                 }
             }
-        });
+        }
+    };
+    if kk * t * g.cin >= PAR_MIN {
+        dx.par_chunks_mut(plane)
+            .zip(col.par_chunks(kk * t))
+            .for_each(add);
+    } else {
+        dx.chunks_mut(plane).zip(col.chunks(kk * t)).for_each(add);
+    }
 }
 
 /// Whether to run one image per rayon task (each with a single-threaded GEMM) rather than the images in
@@ -251,7 +322,7 @@ pub(crate) fn conv_forward<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T])
 
 /// `dx = ∂⟨dy, conv(x, w)⟩/∂x`: dy n×cout×ho×wo, w cout×cin×k×k, dx n×cin×h×w (overwritten).
 pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: &mut [T]) {
-    let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
+    let (pi, po) = (g.h * g.w, g.ho * g.wo);
     each_image(g, dy, g.cout * po, dx, g.cin * pi, |dyi, dxi, par| {
         if g.pointwise() {
             matmul(
@@ -267,27 +338,33 @@ pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: 
             );
             return;
         }
-        dxi.fill(T::zero());
-        let r = g.rows_per_chunk();
-        let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
-        for oy0 in (0..g.ho).step_by(r) {
-            let oy1 = (oy0 + r).min(g.ho);
-            let t = (oy1 - oy0) * g.wo;
-            let col = &mut scratch.as_mut_slice()[..kdim * t];
-            matmul(
-                kdim,
-                t,
-                g.cout,
-                col,
-                t,
-                false,
-                Mat::t(w, kdim),
-                Mat::rows(&dyi[oy0 * g.wo..], po),
-                par,
-            );
-            col2im(g, col, oy0, oy1, dxi);
-        }
+        backward_input_patches(g, dyi, w, dxi, par);
     });
+}
+
+/// One image's input gradient by a gemm into patches (`Wᵀ · dy`, in chunks of output rows) and col2im.
+fn backward_input_patches<T: Real>(g: &ConvGeom, dyi: &[T], w: &[T], dxi: &mut [T], par: bool) {
+    let (po, kdim) = (g.ho * g.wo, g.kdim());
+    dxi.fill(T::zero());
+    let r = g.rows_per_chunk();
+    let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+    for oy0 in (0..g.ho).step_by(r) {
+        let oy1 = (oy0 + r).min(g.ho);
+        let t = (oy1 - oy0) * g.wo;
+        let col = &mut scratch.as_mut_slice()[..kdim * t];
+        matmul(
+            kdim,
+            t,
+            g.cout,
+            col,
+            t,
+            false,
+            Mat::t(w, kdim),
+            Mat::rows(&dyi[oy0 * g.wo..], po),
+            par,
+        );
+        col2im(g, col, oy0, oy1, dxi);
+    }
 }
 
 /// One image's weight gradient `dy[n] · im2col(x[n])ᵀ` into `dw` (overwritten).
@@ -407,4 +484,53 @@ pub(crate) fn channel_sums<T: Real>(dy: &[T], n: usize, c: usize, plane: usize) 
             T::from_f64(s)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The whole-rows copy of a stride-1 "same" tap writes what the row-by-row general path writes, bit for bit
+    /// (NaN payloads and −0 included: the input holds them), for every tap, every chunk of output rows (at the
+    /// top, in the middle, at the bottom, single rows), kernel sizes 1 to 5 and images as narrow as one column.
+    #[test]
+    fn same_padding_taps_copy_what_the_general_path_copies() {
+        let mut cases = 0;
+        for (k, pad) in [(1, 0), (3, 1), (5, 2)] {
+            for (h, w) in [(1, 1), (2, 3), (5, 1), (7, 6), (9, 13)] {
+                let g = ConvGeom::new(1, 1, h, w, 1, k, 1, pad).unwrap();
+                assert_eq!((g.ho, g.wo), (h, w));
+                let x: Vec<f32> = (0..h * w)
+                    .map(|i| match i % 7 {
+                        3 => -0.0,
+                        5 => f32::from_bits(0x7fc0_1234),
+                        _ => i as f32 * 0.37 - 2.0,
+                    })
+                    .collect();
+                for oy0 in 0..h {
+                    for oy1 in oy0 + 1..=h {
+                        for ky in 0..k {
+                            for kx in 0..k {
+                                let t = (oy1 - oy0) * w;
+                                let mut want = vec![f32::from_bits(0x7f80_0001); t];
+                                let mut got = want.clone();
+                                im2col_tap(&g, &x, oy0, oy1, ky, kx, &mut want);
+                                im2col_tap_same(&g, &x, oy0, oy1, ky, kx, &mut got);
+                                let bits =
+                                    |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                                assert_eq!(
+                                    bits(&got),
+                                    bits(&want),
+                                    "k {k} pad {pad} {h}×{w}, rows {oy0}..{oy1}, tap ({ky}, {kx})"
+                                );
+                                cases += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // (1 + 9 + 25) taps × (1 + 3 + 15 + 28 + 45) row ranges.
+        assert_eq!(cases, 3220);
+    }
 }
