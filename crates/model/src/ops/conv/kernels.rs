@@ -75,6 +75,12 @@ impl ConvGeom {
         self.k == 1 && self.stride == 1 && self.pad == 0
     }
 
+    /// Whether im2col / col2im of a chunk of `t` output pixels runs in parallel over channels: only when the
+    /// chunk is large enough to pay for the rayon tasks (channels are independent: the same bits either way).
+    fn chunk_in_parallel(&self, t: usize) -> bool {
+        self.kdim() * t >= PAR_MIN
+    }
+
     fn rows_per_chunk(&self) -> usize {
         (CHUNK_ELEMS / (self.kdim() * self.wo).max(1)).clamp(1, self.ho.max(1))
     }
@@ -101,8 +107,8 @@ fn valid_cols(kx: usize, g: &ConvGeom) -> (usize, usize) {
     (lo.min(g.wo), hi.max(lo.min(g.wo)))
 }
 
-/// Fills `col` (kdim × t, t = (oy1 − oy0)·wo) with the patches of output rows `oy0..oy1` of one image.
-/// Parallel over channels when the chunk is large enough to pay for the tasks.
+/// Fills `col` (kdim × t, t = (oy1 − oy0)·wo) with the patches of output rows `oy0..oy1` of one image
+/// (in parallel over channels for large chunks: [`ConvGeom::chunk_in_parallel`]).
 fn im2col<T: Real>(g: &ConvGeom, x: &[T], oy0: usize, oy1: usize, col: &mut [T]) {
     let t = (oy1 - oy0) * g.wo;
     let kk = g.k * g.k;
@@ -119,7 +125,7 @@ fn im2col<T: Real>(g: &ConvGeom, x: &[T], oy0: usize, oy1: usize, col: &mut [T])
             }
         }
     };
-    if kk * t * g.cin >= PAR_MIN {
+    if g.chunk_in_parallel(t) {
         col.par_chunks_mut(kk * t)
             .zip(x.par_chunks(plane))
             .for_each(fill);
@@ -208,7 +214,7 @@ fn im2col_tap_same<T: Real>(
 }
 
 /// Adds the patches in `col` (kdim × t, output rows `oy0..oy1`) back into one image's input gradient (in
-/// parallel over channels when the chunk is large enough to pay for the tasks).
+/// parallel over channels for large chunks: [`ConvGeom::chunk_in_parallel`]).
 fn col2im<T: Real>(g: &ConvGeom, col: &[T], oy0: usize, oy1: usize, dx: &mut [T]) {
     let t = (oy1 - oy0) * g.wo;
     let kk = g.k * g.k;
@@ -242,7 +248,7 @@ fn col2im<T: Real>(g: &ConvGeom, col: &[T], oy0: usize, oy1: usize, dx: &mut [T]
             }
         }
     };
-    if kk * t * g.cin >= PAR_MIN {
+    if g.chunk_in_parallel(t) {
         dx.par_chunks_mut(plane)
             .zip(col.par_chunks(kk * t))
             .for_each(add);
@@ -322,7 +328,7 @@ pub(crate) fn conv_forward<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T])
 
 /// `dx = ∂⟨dy, conv(x, w)⟩/∂x`: dy n×cout×ho×wo, w cout×cin×k×k, dx n×cin×h×w (overwritten).
 pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: &mut [T]) {
-    let (pi, po) = (g.h * g.w, g.ho * g.wo);
+    let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
     each_image(g, dy, g.cout * po, dx, g.cin * pi, |dyi, dxi, par| {
         if g.pointwise() {
             matmul(
@@ -338,33 +344,27 @@ pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: 
             );
             return;
         }
-        backward_input_patches(g, dyi, w, dxi, par);
+        dxi.fill(T::zero());
+        let r = g.rows_per_chunk();
+        let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+        for oy0 in (0..g.ho).step_by(r) {
+            let oy1 = (oy0 + r).min(g.ho);
+            let t = (oy1 - oy0) * g.wo;
+            let col = &mut scratch.as_mut_slice()[..kdim * t];
+            matmul(
+                kdim,
+                t,
+                g.cout,
+                col,
+                t,
+                false,
+                Mat::t(w, kdim),
+                Mat::rows(&dyi[oy0 * g.wo..], po),
+                par,
+            );
+            col2im(g, col, oy0, oy1, dxi);
+        }
     });
-}
-
-/// One image's input gradient by a gemm into patches (`Wᵀ · dy`, in chunks of output rows) and col2im.
-fn backward_input_patches<T: Real>(g: &ConvGeom, dyi: &[T], w: &[T], dxi: &mut [T], par: bool) {
-    let (po, kdim) = (g.ho * g.wo, g.kdim());
-    dxi.fill(T::zero());
-    let r = g.rows_per_chunk();
-    let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
-    for oy0 in (0..g.ho).step_by(r) {
-        let oy1 = (oy0 + r).min(g.ho);
-        let t = (oy1 - oy0) * g.wo;
-        let col = &mut scratch.as_mut_slice()[..kdim * t];
-        matmul(
-            kdim,
-            t,
-            g.cout,
-            col,
-            t,
-            false,
-            Mat::t(w, kdim),
-            Mat::rows(&dyi[oy0 * g.wo..], po),
-            par,
-        );
-        col2im(g, col, oy0, oy1, dxi);
-    }
 }
 
 /// One image's weight gradient `dy[n] · im2col(x[n])ᵀ` into `dw` (overwritten).
