@@ -11,7 +11,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::layers::batch_norm;
-use crate::ops::conv::{conv, ConvGeom, ConvKind, ConvSpec, Job, Kernel, CHUNK_ELEMS};
+use crate::ops::conv::{
+    conv, conv_forward_and_weight_grad, ConvGeom, ConvKind, ConvSpec, Job, Kernel, CHUNK_ELEMS,
+};
 use crate::ops::pool::max_pool;
 
 fn fixtures() -> HashMap<String, Tensor> {
@@ -278,6 +280,88 @@ fn chunked_kernels_match_naive_loops_and_are_thread_count_independent() {
         assert_eq!(bits(&many.0), bits(&one.0));
         assert_eq!(bits(&many.1), bits(&one.1));
         assert_eq!(bits(&many.2), bits(&one.2));
+    }
+}
+
+#[test]
+fn the_transposed_backward_pass_gives_the_bits_of_the_two_kernels() {
+    // (n, cin, cout, k, stride, pad, (h, w)) of the underlying convolution: several im2col chunks, the
+    // transposed convolutions' k4/s2/p1 with batches of 3 and 1, and a 1×1 convolution.
+    let cases = [
+        (2, 16, 4, 3, 1, 1, (130, 64)),
+        (3, 4, 8, 4, 2, 1, (16, 20)),
+        (1, 8, 3, 4, 2, 1, (12, 10)),
+        (2, 3, 4, 1, 1, 0, (5, 6)),
+    ];
+    for (i, &(n, cin, cout, k, s, p, (h, w))) in cases.iter().enumerate() {
+        let g = ConvGeom::new(n, cin, h, w, cout, k, s, p).unwrap();
+        if i == 0 {
+            assert!(
+                cin * k * k * g.wo * g.ho > CHUNK_ELEMS,
+                "case 0 must span chunks"
+            );
+        }
+        let seed = 800 + 10 * i as u64;
+        let f = |t: Tensor| t.to_dtype(DType::F32).unwrap();
+        let x = f(rand_tensor(&[n, cin, h, w], seed));
+        let wt = f(rand_tensor(&[cout, cin, k, k], seed + 1));
+        let dy = f(rand_tensor(&[n, cout, g.ho, g.wo], seed + 2));
+        let bits = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let kern = |job| Kernel { job, geom: g };
+        let want_y = bits(&x.apply_op2_no_bwd(&wt, &kern(Job::Forward)).unwrap());
+        let want_dw = bits(&x.apply_op2_no_bwd(&dy, &kern(Job::BackwardWeight)).unwrap());
+        let (xs, ws, dys) = (bits(&x), bits(&wt), bits(&dy));
+        let fused = || {
+            let (mut y, mut dw) = (vec![f32::NAN; want_y.len()], vec![f32::NAN; want_dw.len()]);
+            conv_forward_and_weight_grad(&g, &xs, &ws, &dys, &mut y, &mut dw);
+            (y, dw)
+        };
+        let (y, dw) = fused();
+        assert_eq!(y, want_y, "case {i}: input gradient");
+        assert_eq!(dw, want_dw, "case {i}: weight gradient");
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(fused);
+        assert_eq!(one, (y, dw), "case {i}: one thread");
+    }
+}
+
+#[test]
+fn strided_views_are_read_as_candle_lays_them_out() {
+    // The kernels read non-contiguous inputs (a channel slice of a concatenation's gradient, a transpose,
+    // a broadcast) through `elems`; candle's own `contiguous` is the reference.
+    let t = rand_tensor(&[3, 5, 4, 6], 41).to_dtype(DType::F32).unwrap();
+    let views = [
+        t.narrow(1, 1, 3).unwrap(),
+        t.narrow(1, 4, 1).unwrap(),
+        t.narrow(3, 2, 3).unwrap(),
+        t.narrow(0, 1, 2).unwrap().narrow(1, 2, 2).unwrap(),
+        t.transpose(1, 2).unwrap(),
+        t.transpose(0, 3).unwrap(),
+        t.narrow(2, 1, 1)
+            .unwrap()
+            .broadcast_as((3, 5, 7, 6))
+            .unwrap(),
+        t.get(1)
+            .unwrap()
+            .unsqueeze(1)
+            .unwrap()
+            .narrow(2, 1, 2)
+            .unwrap(),
+    ];
+    for (i, v) in views.iter().enumerate() {
+        assert!(!v.is_contiguous(), "view {i} should be strided");
+        let got = crate::ops::with_cpu_elems::<f32, _>(v, |e| e.to_vec()).unwrap();
+        let want = v
+            .contiguous()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        assert_eq!(got, want, "view {i}");
     }
 }
 

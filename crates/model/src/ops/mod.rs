@@ -4,7 +4,9 @@
 //!
 //! - [`conv`]: convolution and transposed convolution (forward, input, weight and bias gradients) as packed
 //!   im2col / col2im around the `gemm` crate's matrix multiply (AVX2/FMA or AVX-512 chosen at run time), 1×1
-//!   stride-1 convolutions as a plain matrix multiply, bias and ReLU fused into the output pass.
+//!   stride-1 convolutions as a plain matrix multiply, bias and ReLU fused into the output pass; stride-1
+//!   layers with at most 16 output channels through a direct AVX2/FMA kernel with the GEMM's bits
+//!   (`conv::direct`), and a transposed convolution's two gradients from one im2col.
 //! - `norm`: batch norm (train mode: batch statistics, exact backward; eval mode: running statistics) fused
 //!   with an optional residual addition and ReLU.
 //! - `adam`: Adam's update fused into one in-place pass over a weight, its gradient and its moments.
@@ -34,6 +36,10 @@ pub(crate) trait Real: WithDType + Default {
     fn sqrt(self) -> Self;
     /// The elements of a CPU storage of this type, mutable (`None` for another type).
     fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]>;
+    /// The slice as f32 (`None` for f64): the kernels that exist for f32 only.
+    fn as_f32(s: &[Self]) -> Option<&[f32]>;
+    /// The slice as mutable f32 (`None` for f64).
+    fn as_f32_mut(s: &mut [Self]) -> Option<&mut [f32]>;
 }
 
 static POOL_F32: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
@@ -52,6 +58,12 @@ impl Real for f32 {
             _ => None,
         }
     }
+    fn as_f32(s: &[Self]) -> Option<&[f32]> {
+        Some(s)
+    }
+    fn as_f32_mut(s: &mut [Self]) -> Option<&mut [f32]> {
+        Some(s)
+    }
 }
 
 impl Real for f64 {
@@ -66,6 +78,12 @@ impl Real for f64 {
             CpuStorage::F64(v) => Some(v),
             _ => None,
         }
+    }
+    fn as_f32(_: &[Self]) -> Option<&[f32]> {
+        None
+    }
+    fn as_f32_mut(_: &mut [Self]) -> Option<&mut [f32]> {
+        None
     }
 }
 
@@ -141,7 +159,8 @@ pub(crate) fn elems<'a, T: Real>(s: &'a CpuStorage, layout: &Layout) -> Result<C
     })
 }
 
-/// The elements of a strided layout in row-major order.
+/// The elements of a strided layout in row-major order, copied in the contiguous runs of its trailing
+/// dimensions (a channel slice of an N×C×H×W tensor is N runs of C'·H·W elements).
 fn gather<T: Copy>(data: &[T], layout: &Layout) -> Vec<T> {
     let dims = layout.dims();
     let strides = layout.stride();
@@ -150,12 +169,21 @@ fn gather<T: Copy>(data: &[T], layout: &Layout) -> Vec<T> {
     if n == 0 {
         return v;
     }
-    let rank = dims.len();
-    let mut idx = vec![0usize; rank];
+    // The trailing dimensions that are laid out contiguously (size-1 dimensions fit any stride).
+    let (mut run, mut outer) = (1usize, dims.len());
+    while outer > 0 {
+        let d = outer - 1;
+        if dims[d] != 1 && strides[d] != run {
+            break;
+        }
+        run *= dims[d];
+        outer = d;
+    }
+    let mut idx = vec![0usize; outer];
     let mut off = layout.start_offset();
-    for _ in 0..n {
-        v.push(data[off]);
-        for d in (0..rank).rev() {
+    for _ in 0..n / run {
+        v.extend_from_slice(&data[off..off + run]);
+        for d in (0..outer).rev() {
             idx[d] += 1;
             off += strides[d];
             if idx[d] < dims[d] {

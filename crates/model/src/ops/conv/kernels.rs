@@ -5,6 +5,7 @@
 use candle_core::Result;
 use rayon::prelude::*;
 
+use super::direct;
 use crate::ops::{matmul, Mat, Real, Scratch, PAR_MIN};
 
 /// Elements of one im2col chunk (4 MiB of f32).
@@ -286,8 +287,74 @@ fn each_image<T: Real>(
     }
 }
 
+/// One chunk of the forward pass: output rows `oy0..` (`t` pixels) of one image's `yi` from their im2col
+/// columns `col` (kdim × t).
+fn forward_chunk<T: Real>(
+    g: &ConvGeom,
+    w: &[T],
+    col: &[T],
+    oy0: usize,
+    t: usize,
+    yi: &mut [T],
+    par: bool,
+) {
+    let (po, kdim) = (g.ho * g.wo, g.kdim());
+    matmul(
+        g.cout,
+        t,
+        kdim,
+        &mut yi[oy0 * g.wo..],
+        po,
+        false,
+        Mat::rows(w, kdim),
+        Mat::rows(col, t),
+        par,
+    );
+}
+
+/// One chunk's term of an image's weight gradient, `dw (+)= dy[rows oy0..] · colᵀ` (added when
+/// `accumulate`: every chunk after the first).
+#[allow(clippy::too_many_arguments)]
+fn weight_grad_chunk<T: Real>(
+    g: &ConvGeom,
+    dyi: &[T],
+    col: &[T],
+    oy0: usize,
+    t: usize,
+    dw: &mut [T],
+    accumulate: bool,
+    par: bool,
+) {
+    let (po, kdim) = (g.ho * g.wo, g.kdim());
+    matmul(
+        g.cout,
+        kdim,
+        t,
+        dw,
+        kdim,
+        accumulate,
+        Mat::rows(&dyi[oy0 * g.wo..], po),
+        Mat::t(col, t),
+        par,
+    );
+}
+
 /// `y = conv(x, w)` (no bias): x n×cin×h×w, w cout×cin×k×k, y n×cout×ho×wo (overwritten).
+/// Stride-1 f32 layers with few output channels take the direct kernel ([`direct`], the same bits).
 pub(crate) fn conv_forward<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T]) {
+    if direct::takes(g) {
+        if let (Some(x), Some(w)) = (T::as_f32(x), T::as_f32(w)) {
+            if let Some(y) = T::as_f32_mut(y) {
+                direct::conv_forward_direct(g, x, w, y);
+                return;
+            }
+        }
+    }
+    conv_forward_gemm(g, x, w, y);
+}
+
+/// [`conv_forward`] through im2col and the GEMM, for every geometry.
+pub(crate) fn conv_forward_gemm<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T]) {
     let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
     each_image(g, x, g.cin * pi, y, g.cout * po, |xi, yi, par| {
         if g.pointwise() {
@@ -311,22 +378,13 @@ pub(crate) fn conv_forward<T: Real>(g: &ConvGeom, x: &[T], w: &[T], y: &mut [T])
             let t = (oy1 - oy0) * g.wo;
             let col = &mut scratch.as_mut_slice()[..kdim * t];
             im2col(g, xi, oy0, oy1, col);
-            matmul(
-                g.cout,
-                t,
-                kdim,
-                &mut yi[oy0 * g.wo..],
-                po,
-                false,
-                Mat::rows(w, kdim),
-                Mat::rows(col, t),
-                par,
-            );
+            forward_chunk(g, w, col, oy0, t, yi, par);
         }
     });
 }
 
-/// `dx = ∂⟨dy, conv(x, w)⟩/∂x`: dy n×cout×ho×wo, w cout×cin×k×k, dx n×cin×h×w (overwritten).
+/// `dx = ∂⟨dy, conv(x, w)⟩/∂x`: dy n×cout×ho×wo, w cout×cin×k×k, dx n×cin×h×w, which must be all zeros on
+/// entry (as a freshly allocated output is: col2im adds into it).
 pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: &mut [T]) {
     let (pi, po, kdim) = (g.h * g.w, g.ho * g.wo, g.kdim());
     each_image(g, dy, g.cout * po, dx, g.cin * pi, |dyi, dxi, par| {
@@ -344,7 +402,6 @@ pub(crate) fn conv_backward_input<T: Real>(g: &ConvGeom, dy: &[T], w: &[T], dx: 
             );
             return;
         }
-        dxi.fill(T::zero());
         let r = g.rows_per_chunk();
         let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
         for oy0 in (0..g.ho).step_by(r) {
@@ -391,17 +448,7 @@ fn weight_grad_image<T: Real>(g: &ConvGeom, xi: &[T], dyi: &[T], dw: &mut [T], p
         let t = (oy1 - oy0) * g.wo;
         let col = &mut scratch.as_mut_slice()[..kdim * t];
         im2col(g, xi, oy0, oy1, col);
-        matmul(
-            g.cout,
-            kdim,
-            t,
-            dw,
-            kdim,
-            c > 0,
-            Mat::rows(&dyi[oy0 * g.wo..], po),
-            Mat::t(col, t),
-            par,
-        );
+        weight_grad_chunk(g, dyi, col, oy0, t, dw, c > 0, par);
     }
 }
 
@@ -432,16 +479,86 @@ pub(crate) fn conv_backward_weight<T: Real>(g: &ConvGeom, x: &[T], dy: &[T], dw:
             weight_grad_image(g, xi, dyi, p, true);
         }
     }
+    sum_images(&parts, g.n, dw);
+}
+
+/// `dw = Σᵢ parts[i]` over the `n` per-image weight gradients in `parts`, added in image order.
+fn sum_images<T: Real>(parts: &[T], n: usize, dw: &mut [T]) {
+    let nw = dw.len();
     dw.par_chunks_mut(PAR_MIN).enumerate().for_each(|(b, d)| {
         let off = b * PAR_MIN;
         for (j, v) in d.iter_mut().enumerate() {
             let mut s = parts[off + j];
-            for i in 1..g.n {
+            for i in 1..n {
                 s += parts[i * nw + off + j];
             }
             *v = s;
         }
     });
+}
+
+/// One image of [`conv_forward_and_weight_grad`]: each chunk's columns are filled once and used by both
+/// products.
+fn forward_and_weight_grad_image<T: Real>(
+    g: &ConvGeom,
+    xi: &[T],
+    w: &[T],
+    dyi: &[T],
+    yi: &mut [T],
+    dw: &mut [T],
+    par: bool,
+) {
+    let kdim = g.kdim();
+    let r = g.rows_per_chunk();
+    let mut scratch = Scratch::<T>::take(kdim * r * g.wo);
+    for (c, oy0) in (0..g.ho).step_by(r).enumerate() {
+        let oy1 = (oy0 + r).min(g.ho);
+        let t = (oy1 - oy0) * g.wo;
+        let col = &mut scratch.as_mut_slice()[..kdim * t];
+        im2col(g, xi, oy0, oy1, col);
+        forward_chunk(g, w, col, oy0, t, yi, par);
+        weight_grad_chunk(g, dyi, col, oy0, t, dw, c > 0, par);
+    }
+}
+
+/// [`conv_forward`] `y = conv(x, w)` and [`conv_backward_weight`] `dw = Σₙ dy[n] · im2col(x[n])ᵀ` of the same
+/// `x` at once (a transposed convolution's backward pass: its input gradient and its weight gradient), with
+/// each im2col chunk filled once for both products while it is in cache. The same products in the same
+/// order as the two kernels, so the same bits; y and dw are overwritten.
+pub(crate) fn conv_forward_and_weight_grad<T: Real>(
+    g: &ConvGeom,
+    x: &[T],
+    w: &[T],
+    dy: &[T],
+    y: &mut [T],
+    dw: &mut [T],
+) {
+    if g.pointwise() || g.n == 0 {
+        conv_forward(g, x, w, y);
+        conv_backward_weight(g, x, dy, dw);
+        return;
+    }
+    let (xl, yl, nw) = (g.cin * g.h * g.w, g.cout * g.ho * g.wo, dw.len());
+    if g.n == 1 {
+        forward_and_weight_grad_image(g, x, w, dy, y, dw, true);
+        return;
+    }
+    let mut parts = vec![T::zero(); g.n * nw];
+    let image = |i: usize, yi: &mut [T], p: &mut [T], par: bool| {
+        let (xi, dyi) = (&x[i * xl..][..xl], &dy[i * yl..][..yl]);
+        forward_and_weight_grad_image(g, xi, w, dyi, yi, p, par);
+    };
+    if per_image(g) {
+        y.par_chunks_mut(yl)
+            .zip(parts.par_chunks_mut(nw))
+            .enumerate()
+            .for_each(|(i, (yi, p))| image(i, yi, p, false));
+    } else {
+        for (i, (yi, p)) in y.chunks_mut(yl).zip(parts.chunks_mut(nw)).enumerate() {
+            image(i, yi, p, true);
+        }
+    }
+    sum_images(&parts, g.n, dw);
 }
 
 /// Adds the per-channel `bias` and applies ReLU (if `relu`) in place, y n×c×plane.

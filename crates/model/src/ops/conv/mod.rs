@@ -16,20 +16,29 @@
 //! Any size, stride and padding works, including H and W that need different output padding (8×9, stride 2),
 //! where candle 0.11.1's own backward fails.
 //!
-//! The kernels live in `kernels`; this module wraps them as differentiable candle ops (`ConvOp`) and raw
+//! Stride-1 f32 layers with few output channels skip im2col in the forward pass: `direct` computes each output
+//! with the same chain of fused multiply-adds as the GEMM (tested bit for bit), reading a zero-padded copy of
+//! the input. A transposed convolution's backward pass fills each im2col chunk of its output gradient once for
+//! both of its gradients (`conv_forward_and_weight_grad`).
+//!
+//! The kernels live in `kernels` and `direct`; this module wraps them as differentiable candle ops (`ConvOp`) and raw
 //! ops for the backward pass and the benches ([`Kernel`], `BiasGrad`).
 
+mod direct;
 mod kernels;
 
-use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
+use candle_core::{
+    CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Result, Shape, Tensor,
+};
 
-use super::{elems, out, relu_grad, Real};
+use super::{elems, out, relu_grad, with_cpu_elems, Real};
 
 pub use kernels::ConvGeom;
 #[cfg(test)]
 pub(crate) use kernels::CHUNK_ELEMS;
 pub(crate) use kernels::{
     bias_relu, channel_sums, conv_backward_input, conv_backward_weight, conv_forward,
+    conv_forward_and_weight_grad,
 };
 
 /// Convolution or transposed convolution.
@@ -156,14 +165,57 @@ impl ConvSpec {
                     .transpose()?,
                 x.apply_op2_no_bwd(&g, &k(Job::BackwardWeight))?,
             ),
-            ConvKind::Transposed => (
-                need_dx
-                    .then(|| g.apply_op2_no_bwd(w, &k(Job::Forward)))
-                    .transpose()?,
-                g.apply_op2_no_bwd(x, &k(Job::BackwardWeight))?,
-            ),
+            ConvKind::Transposed if need_dx => {
+                let (dx, dw) = transposed_grads(&geom, &g, w, x)?;
+                (Some(dx), dw)
+            }
+            ConvKind::Transposed => (None, g.apply_op2_no_bwd(x, &k(Job::BackwardWeight))?),
         };
         Ok((dx, dw, g))
+    }
+}
+
+/// A transposed convolution's input and weight gradients from its (masked) output gradient `g`, its
+/// weight `w` and its input `x`: the underlying convolution's forward of `g` and weight gradient with `x` as
+/// its output gradient, through [`conv_forward_and_weight_grad`] (one im2col of `g` for both).
+fn transposed_grads(
+    geom: &ConvGeom,
+    g: &Tensor,
+    w: &Tensor,
+    x: &Tensor,
+) -> Result<(Tensor, Tensor)> {
+    fn run<T: Real>(
+        geom: &ConvGeom,
+        g: &Tensor,
+        w: &Tensor,
+        x: &Tensor,
+    ) -> Result<(Tensor, Tensor)> {
+        let (_, ny, nw) = geom.sizes();
+        let (mut dx, mut dw) = (vec![T::zero(); ny], vec![T::zero(); nw]);
+        with_cpu_elems::<T, _>(g, |gs| {
+            with_cpu_elems::<T, _>(w, |ws| {
+                with_cpu_elems::<T, _>(x, |xs| {
+                    conv_forward_and_weight_grad(geom, gs, ws, xs, &mut dx, &mut dw)
+                })
+            })
+        })???;
+        let dev = x.device();
+        Ok((
+            Tensor::from_vec(dx, x.dims(), dev)?,
+            Tensor::from_vec(dw, w.dims(), dev)?,
+        ))
+    }
+    if g.dims() != [geom.n, geom.cin, geom.h, geom.w] || x.elem_count() != geom.sizes().1 {
+        candle_core::bail!(
+            "kinseg-conv-transpose: gradient {:?} and input {:?} do not fit {geom:?}",
+            g.dims(),
+            x.dims()
+        );
+    }
+    match g.dtype() {
+        DType::F32 => run::<f32>(geom, g, w, x),
+        DType::F64 => run::<f64>(geom, g, w, x),
+        d => candle_core::bail!("kinseg-conv-transpose: f32 or f64 only, got {d:?}"),
     }
 }
 
