@@ -16,6 +16,51 @@ Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (defaul
 kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
 
 # Past runs
+2026-12-23, three runs at 16:24, 16:40 and 16:51 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512, PyTorch 2.16.0
+(2 threads), kinseg with the direct forward kernel for stride-1 layers of at most 16 output channels, a transposed
+convolution's two gradients from one im2col, channel slices read in contiguous runs and no second zero fill of the
+input gradient (the same bits: the regression hashes hold, and the README command's seed 0 reproduces
+docs/results-synthetic/). 3 rounds × (1 + 5) repetitions per run, best median per side. In the 16:24 and 16:51 runs
+every cell is at most PyTorch's time; the 16:40 run fell in a slow phase of the VM (the same kinseg binary took
+5057, 4784 and 3189 ms for TernausNet-11's width-1.0 training step in its three rounds) and has TernausNet-11 at width
+1.0 above 1.0 (1.09 / 1.04), a cell this work barely touches (its layers are too wide for the direct kernel; only
+its transposed convolutions' backward pass changed). Peak
+memory is lower than PyTorch's in every cell of every run.
+
+16:51 UTC:
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 939.5 | 982.5 | 0.96 | 3177.3 | 3257.0 | 0.98 | 994 | 2324 |
+| width 1.0, 256×320, batch 2 | rasnet | 401.6 | 581.4 | 0.69 | 1321.5 | 1714.7 | 0.77 | 1222 | 2263 |
+| width 1.0, 256×320, batch 2 | dual | 1014.2 | 1105.0 | 0.92 | 3094.1 | 3782.9 | 0.82 | 2001 | 3440 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 25.7 | 35.2 | 0.73 | 61.2 | 66.6 | 0.92 | 73 | 911 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 16.5 | 30.8 | 0.54 | 58.5 | 83.0 | 0.70 | 82 | 895 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 26.6 | 48.9 | 0.54 | 103.5 | 126.8 | 0.82 | 115 | 954 |
+
+16:40 UTC (slow phase):
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 1188.6 | 1089.8 | 1.09 | 3188.9 | 3067.8 | 1.04 | 994 | 2321 |
+| width 1.0, 256×320, batch 2 | rasnet | 411.6 | 555.7 | 0.74 | 1380.9 | 1771.7 | 0.78 | 1223 | 2213 |
+| width 1.0, 256×320, batch 2 | dual | 983.0 | 1188.6 | 0.83 | 3062.8 | 4678.0 | 0.65 | 2002 | 3299 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 19.7 | 26.3 | 0.75 | 62.5 | 65.9 | 0.95 | 75 | 903 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 17.0 | 34.1 | 0.50 | 69.3 | 98.0 | 0.71 | 84 | 899 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 36.4 | 42.8 | 0.85 | 120.7 | 124.5 | 0.97 | 115 | 953 |
+
+16:24 UTC:
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 909.9 | 979.4 | 0.93 | 2983.4 | 3065.1 | 0.97 | 994 | 2347 |
+| width 1.0, 256×320, batch 2 | rasnet | 394.0 | 545.7 | 0.72 | 1251.8 | 1628.8 | 0.77 | 1222 | 2164 |
+| width 1.0, 256×320, batch 2 | dual | 929.9 | 1102.4 | 0.84 | 3018.3 | 3757.9 | 0.80 | 2002 | 3399 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 20.9 | 27.1 | 0.77 | 60.2 | 65.3 | 0.92 | 76 | 897 |
+| CPU preset: width 0.125, 128×160, batch 4 | rasnet | 16.0 | 25.7 | 0.62 | 53.7 | 84.7 | 0.63 | 84 | 906 |
+| CPU preset: width 0.125, 128×160, batch 4 | dual | 28.8 | 44.6 | 0.65 | 86.6 | 121.1 | 0.71 | 113 | 951 |
+
+Before it:
 2026-12-23 14:29 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512, quiet, PyTorch 2.16.0 (2 threads), kinseg
 with the stride-1 im2col copying a tap's rows at once, the 2×2 max-pool fast path and small im2col / col2im chunks
 run on one thread (the same bits: the regression hashes hold, and the README command's seed 0 reproduces
