@@ -16,6 +16,15 @@ Needs torch (`pip install torch`); PyTorch runs with `--threads` threads (defaul
 kinseg with rayon's default (all cores: 2 here). Run it on a quiet machine.
 
 # Past runs
+2026-12-23 17:20 UTC, the same VM and code as the three runs below, TernausNet-11 alone (`--models ternausnet11
+--rounds 5`), to read its width-1.0 cell again: kinseg's training step won three of the five rounds (2920 / 3047,
+2908 / 3060, 2935 / 2915, 3005 / 3138 and 3697 / 3202 ms, kinseg / PyTorch), a tie at the best medians.
+
+| setting | model | kinseg fwd | PyTorch fwd | ratio | kinseg train | PyTorch train | ratio | kinseg peak MiB | PyTorch peak MiB |
+|---|---|---:|---:|---:|---:|---:|---:|---:|---:|
+| width 1.0, 256×320, batch 2 | ternausnet11 | 892.6 | 955.1 | 0.93 | 2908.3 | 2915.2 | 1.00 | 994 | 2345 |
+| CPU preset: width 0.125, 128×160, batch 4 | ternausnet11 | 18.3 | 26.1 | 0.70 | 57.7 | 63.8 | 0.91 | 75 | 897 |
+
 2026-12-23, three runs at 16:24, 16:40 and 16:51 UTC, the 2-core AMD EPYC VM with AVX2 and no AVX-512, PyTorch 2.16.0
 (2 threads), kinseg with the direct forward kernel for stride-1 layers of at most 16 output channels, a transposed
 convolution's two gradients from one im2col, channel slices read in contiguous runs and no second zero fill of the
