@@ -26,7 +26,7 @@ const CO: usize = 4;
 
 /// Whether [`conv_forward_direct`] computes this geometry, on this CPU: stride 1; at least 3 and at most
 /// [`MAX_KDIM`] patch elements; a multiple of [`CO`] output channels, at most [`MAX_COUT`]; output rows of
-/// at least 2 pixels; not a 1×1 convolution without padding (a plain matrix product, no im2col to save).
+/// at least 2 pixels (and a non-empty input); not a 1×1 convolution without padding (a plain matrix product, no im2col to save).
 /// Outside these, the GEMM takes other paths for some chunks (its vector-times-matrix
 /// kernels for a single pixel or channel, its outer-product kernel for patches of 1 or 2, k-blocks for
 /// longer patches), whose sums are ordered differently.
@@ -38,6 +38,8 @@ pub(crate) fn takes(g: &ConvGeom) -> bool {
         && g.cout >= CO
         && g.cout <= MAX_COUT
         && g.cout % CO == 0
+        && g.h > 0
+        && g.w > 0
         && g.ho > 0
         && g.wo >= 2
         && cpu_has_fma()
@@ -102,14 +104,21 @@ pub(crate) fn conv_forward_direct(g: &ConvGeom, x: &[f32], w: &[f32], y: &mut [f
         }
     }
     let po = g.ho * g.wo;
-    // The zero-padded image, plus 8 zeros of slack for the last row's partial tile.
+    // The zero-padded image, plus 8 zeros of slack for the last row's partial tile: each element written
+    // once (the image's rows, the padding around them).
     let pad_image = |xi: &[f32], xp: &mut [f32]| {
-        xp.fill(0.0);
-        for (src, dst) in xi.chunks(g.h * g.w).zip(xp.chunks_mut(plane_p)) {
+        let (planes, slack) = xp.split_at_mut(g.cin * plane_p);
+        slack.fill(0.0);
+        let border = g.pad * wp;
+        for (src, dst) in xi.chunks(g.h * g.w).zip(planes.chunks_mut(plane_p)) {
+            dst[..border + g.pad].fill(0.0);
             for (r, row) in src.chunks(g.w).enumerate() {
                 let at = (r + g.pad) * wp + g.pad;
                 dst[at..at + g.w].copy_from_slice(row);
+                // The right padding of this row and the left padding of the next.
+                dst[at + g.w..at + g.w + 2 * g.pad].fill(0.0);
             }
+            dst[plane_p - border + g.pad..].fill(0.0);
         }
     };
     // Output rows oy0..oy1 of channel block b into dst (plane stride ps, rows from oy0).

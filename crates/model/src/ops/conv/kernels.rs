@@ -455,28 +455,43 @@ fn weight_grad_image<T: Real>(g: &ConvGeom, xi: &[T], dyi: &[T], dw: &mut [T], p
 /// `dw = ∂⟨dy, conv(x, w)⟩/∂w = Σₙ dy[n] · im2col(x[n])ᵀ`: dw cout×cin×k×k (overwritten). Each image's
 /// term is computed on its own and the terms are added in image order (the same with any thread count).
 pub(crate) fn conv_backward_weight<T: Real>(g: &ConvGeom, x: &[T], dy: &[T], dw: &mut [T]) {
-    let (pi, po) = (g.h * g.w, g.ho * g.wo);
+    let (xl, yl) = (g.cin * g.h * g.w, g.cout * g.ho * g.wo);
+    weight_grad_by_image(g, dw, vec![(); g.n], |i, (), p, par| {
+        weight_grad_image(g, &x[i * xl..][..xl], &dy[i * yl..][..yl], p, par);
+    });
+}
+
+/// The per-image skeleton of a weight gradient: `term(i, extra_i, part, parallel_gemm)` writes image i's
+/// term into `part` (and whatever else that image produces into `extra_i`, one entry of `extras` per image),
+/// in parallel over images or in turn ([`per_image`]); the terms are then added in image order into `dw`
+/// (overwritten). A single image writes straight into `dw`.
+fn weight_grad_by_image<T: Real, E: Send>(
+    g: &ConvGeom,
+    dw: &mut [T],
+    extras: Vec<E>,
+    term: impl Fn(usize, E, &mut [T], bool) + Sync,
+) {
     let nw = dw.len();
     if g.n == 0 {
         dw.fill(T::zero());
         return;
     }
     if g.n == 1 {
-        weight_grad_image(g, x, dy, dw, true);
+        if let Some(e) = extras.into_iter().next() {
+            term(0, e, dw, true);
+        }
         return;
     }
     let mut parts = vec![T::zero(); g.n * nw];
     if per_image(g) {
         parts
             .par_chunks_mut(nw)
-            .zip(x.par_chunks(g.cin * pi).zip(dy.par_chunks(g.cout * po)))
-            .for_each(|(p, (xi, dyi))| weight_grad_image(g, xi, dyi, p, false));
+            .zip(extras.into_par_iter())
+            .enumerate()
+            .for_each(|(i, (p, e))| term(i, e, p, false));
     } else {
-        for (p, (xi, dyi)) in parts
-            .chunks_mut(nw)
-            .zip(x.chunks(g.cin * pi).zip(dy.chunks(g.cout * po)))
-        {
-            weight_grad_image(g, xi, dyi, p, true);
+        for (i, (p, e)) in parts.chunks_mut(nw).zip(extras).enumerate() {
+            term(i, e, p, true);
         }
     }
     sum_images(&parts, g.n, dw);
@@ -533,32 +548,17 @@ pub(crate) fn conv_forward_and_weight_grad<T: Real>(
     y: &mut [T],
     dw: &mut [T],
 ) {
-    if g.pointwise() || g.n == 0 {
+    if g.pointwise() {
         conv_forward(g, x, w, y);
         conv_backward_weight(g, x, dy, dw);
         return;
     }
-    let (xl, yl, nw) = (g.cin * g.h * g.w, g.cout * g.ho * g.wo, dw.len());
-    if g.n == 1 {
-        forward_and_weight_grad_image(g, x, w, dy, y, dw, true);
-        return;
-    }
-    let mut parts = vec![T::zero(); g.n * nw];
-    let image = |i: usize, yi: &mut [T], p: &mut [T], par: bool| {
+    let (xl, yl) = (g.cin * g.h * g.w, g.cout * g.ho * g.wo);
+    let ys: Vec<&mut [T]> = y.chunks_mut(yl.max(1)).collect();
+    weight_grad_by_image(g, dw, ys, |i, yi, p, par| {
         let (xi, dyi) = (&x[i * xl..][..xl], &dy[i * yl..][..yl]);
         forward_and_weight_grad_image(g, xi, w, dyi, yi, p, par);
-    };
-    if per_image(g) {
-        y.par_chunks_mut(yl)
-            .zip(parts.par_chunks_mut(nw))
-            .enumerate()
-            .for_each(|(i, (yi, p))| image(i, yi, p, false));
-    } else {
-        for (i, (yi, p)) in y.chunks_mut(yl).zip(parts.chunks_mut(nw)).enumerate() {
-            image(i, yi, p, true);
-        }
-    }
-    sum_images(&parts, g.n, dw);
+    });
 }
 
 /// Adds the per-channel `bias` and applies ReLU (if `relu`) in place, y n×c×plane.
