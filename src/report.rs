@@ -68,11 +68,7 @@ pub fn write_report(
             json!({ "predictions_of": source, "videos": records }),
         );
     }
-    let summary = summary_json(
-        &[SeedSummary::of(result, &spec.reference)?],
-        &spec.reference,
-        &spec.baselines,
-    )?;
+    let summary = summary_json(&[SeedSummary::of(result, &spec.reference)?], spec)?;
     write_atomic(
         &out_dir.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

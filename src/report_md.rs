@@ -71,7 +71,8 @@ pub fn markdown(
          path (resized to {}×{} and back, 8 bits, the threshold): sim-only too; the oracle is the ground truth \
          sent through that path, the ceiling of the protocol\n- networks: `dual` is the paper's dual network plus a \
          direct path from the mask to the output (a learned gain times 2·mask − 1 added to the logits) and at least \
-         16 sim-stem channels; `dual-paper`, when listed, is the paper's design as published",
+         16 sim-stem channels; `dual-paper`, when listed, is the paper's design as published; `dual-vgg` is `dual`'s \
+         sim branch, fusion and mask path on TernausNet-11's VGG-11 encoder and decoder instead of RASNet's",
         s.height_px, s.width_px
     );
     if !training.is_empty() {
@@ -264,7 +265,8 @@ mod tests {
             ground truth sent through that path, the ceiling of the protocol\n\
             - networks: `dual` is the paper's dual network plus a direct path from the mask to the output (a \
             learned gain times 2·mask − 1 added to the logits) and at least 16 sim-stem channels; `dual-paper`, \
-            when listed, is the paper's design as published\n\n\
+            when listed, is the paper's design as published; `dual-vgg` is `dual`'s sim branch, fusion and mask \
+            path on TernausNet-11's VGG-11 encoder and decoder instead of RASNet's\n\n\
             | network | epochs | best validation IoU | training (s) |\n\
             |:---|---:|---:|---:|\n\
             | dual | 2 | 0.0693 | 3 |\n\n\

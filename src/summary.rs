@@ -23,6 +23,7 @@ use serde_json::{json, Map, Value};
 
 use crate::comparison::{report_subsets, ComparisonError, ComparisonOutcome, Result};
 use crate::experiment::ORACLE;
+use crate::verdict::VerdictSpec;
 
 /// Median IoU (%) by method.
 pub type Medians = BTreeMap<String, f64>;
@@ -151,9 +152,10 @@ impl SeedSummary {
     }
 }
 
-/// `summary.json` of the seeds' summaries: `reference` (the dual network) against `baselines` (the image-only
-/// networks).
-pub fn summary_json(seeds: &[SeedSummary], reference: &str, baselines: &[String]) -> Result<Value> {
+/// `summary.json` of the seeds' summaries: `spec`'s reference (the dual network) against its baselines (the
+/// image-only networks); `twin` is its image-only twin.
+pub fn summary_json(seeds: &[SeedSummary], spec: &VerdictSpec) -> Result<Value> {
+    let (reference, baselines) = (spec.reference.as_str(), spec.baselines.as_slice());
     let first = seeds
         .first()
         .ok_or_else(|| ComparisonError::Invalid("internal: a summary of no seed".into()))?;
@@ -222,6 +224,7 @@ pub fn summary_json(seeds: &[SeedSummary], reference: &str, baselines: &[String]
     Ok(json!({
         "seeds": seeds.iter().map(|s| s.seed).collect::<Vec<_>>(),
         "reference": reference,
+        "twin": spec.twin,
         "per_seed": seeds,
         "median_over_seeds": over,
         "oracle": oracle,
@@ -246,6 +249,7 @@ pub fn seeds_markdown(summary: &Value, seeds: &[u64]) -> String {
             .join(", ")
     );
     let per_seed = summary["per_seed"].as_array().cloned().unwrap_or_default();
+    let r = summary["reference"].as_str().unwrap_or("dual");
     let fmt = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
     for (cond, title) in [
         ("clean", "No smoke"),
@@ -291,7 +295,7 @@ pub fn seeds_markdown(summary: &Value, seeds: &[u64]) -> String {
             .unwrap_or_default();
         let _ = writeln!(
             md,
-            "Dual − best image-only network per seed: {} points (paired Wilcoxon p {}). Dual beats the best \
+            "{r} − best image-only network per seed: {} points (paired Wilcoxon p {}). {r} beats the best \
              image-only network in every seed: **{}**.\n",
             margins.join(", "),
             ps.join(", "),
@@ -441,13 +445,13 @@ pub fn checks_markdown(summary: &Value) -> String {
     let (clean, smoke) = (margin("clean"), margin("smoke"));
     check_row(
         &mut md,
-        "dual − best image-only, clean (≥ +2)",
+        &format!("{r} − best image-only, clean (≥ +2)"),
         &clean,
         |v| v >= 2.0,
     );
     check_row(
         &mut md,
-        "dual − best image-only, smoke (≥ +5)",
+        &format!("{r} − best image-only, smoke (≥ +5)"),
         &smoke,
         |v| v >= 5.0,
     );
@@ -471,24 +475,25 @@ pub fn checks_markdown(summary: &Value) -> String {
         let ok = !ps.is_empty() && ps.iter().all(|v| v.is_some_and(|x| x < 0.01));
         let _ = writeln!(
             md,
-            "| paired Wilcoxon p, dual vs best image-only, {cond} (< 0.01) | {} | {} |",
+            "| paired Wilcoxon p, {r} vs best image-only, {cond} (< 0.01) | {} | {} |",
             cells.join(", "),
             if ok { "yes" } else { "**no**" }
         );
     }
     check_row(
         &mut md,
-        "dual − best image-only, occluded frames (> 0)",
+        &format!("{r} − best image-only, occluded frames (> 0)"),
         &margin("occluded"),
         |v| v > 0.0,
     );
-    // Beside the claim: what the mask adds to the dual network's own image branch (RASNet's encoder and
-    // decoder), whatever the best image-only network is.
+    // Beside the claim: what the mask adds to the network's own image branch (for the dual network RASNet's
+    // encoder and decoder), whatever the best image-only network is.
+    let twin = summary["twin"].as_str().unwrap_or("rasnet");
     for cond in ["clean", "smoke"] {
-        let own = per(&|s| Some(get(s, &[cond, r])? - get(s, &[cond, "rasnet"])?));
+        let own = per(&|s| Some(get(s, &[cond, r])? - get(s, &[cond, twin])?));
         check_row(
             &mut md,
-            &format!("(for reference) dual − rasnet, its image-only twin, {cond} (> 0)"),
+            &format!("(for reference) {r} − {twin}, its image-only twin, {cond} (> 0)"),
             &own,
             |v| v > 0.0,
         );
@@ -498,13 +503,13 @@ pub fn checks_markdown(summary: &Value) -> String {
     };
     check_row(
         &mut md,
-        "zero mask costs dual, smoke (≥ 5 points)",
+        &format!("zero mask costs {r}, smoke (≥ 5 points)"),
         &cost("zero_mask", "smoke"),
         |v| v >= 5.0,
     );
     check_row(
         &mut md,
-        "zero mask costs dual, clean (≥ 1 point)",
+        &format!("zero mask costs {r}, clean (≥ 1 point)"),
         &cost("zero_mask", "clean"),
         |v| v >= 1.0,
     );
@@ -536,14 +541,14 @@ pub fn checks_markdown(summary: &Value) -> String {
         .collect();
     check_row(
         &mut md,
-        "+10 mm, smoke: dual − best image-only (≥ −1)",
+        &format!("+10 mm, smoke: {r} − best image-only (≥ −1)"),
         &at10,
         |v| v >= -1.0,
     );
     let drop10 = per(&|s| Some(get(s, &["smoke", r])? - get(s, &["noise_mm", "10", "smoke", r])?));
     check_row(
         &mut md,
-        "+10 mm, smoke: dual's own drop from 0 mm (≥ 2 points)",
+        &format!("+10 mm, smoke: {r}'s own drop from 0 mm (≥ 2 points)"),
         &drop10,
         |v| v >= 2.0,
     );
@@ -586,7 +591,11 @@ mod tests {
             seed(2, 82.0, 70.0, 71.0),
         ];
         let base = vec!["rasnet".to_string(), "ternausnet11".to_string()];
-        let j = summary_json(&seeds, "dual", &base).unwrap();
+        let spec = VerdictSpec {
+            baselines: base,
+            ..VerdictSpec::paper()
+        };
+        let j = summary_json(&seeds, &spec).unwrap();
         assert_eq!(j["seeds"], json!([0, 1, 2]));
         // Medians over seeds: dual {80, 78, 82} → 80; rasnet {75, 79, 70} → 75.
         assert_eq!(j["median_over_seeds"]["clean"]["dual"], json!(80.0));

@@ -23,18 +23,31 @@ pub struct VerdictSpec {
     pub unranked: Vec<String>,
     /// The published margins, quoted in parentheses after the observed ones.
     pub published: Option<String>,
+    /// The image-only network with the reference's image encoder and decoder ("rasnet" for the dual
+    /// network): what the mask adds is also reported against it.
+    pub twin: Option<String>,
 }
 
 impl VerdictSpec {
     /// The paper's claim: dual > rasnet > ternausnet11, the sim-only baseline not ranked.
     pub fn paper() -> Self {
+        Self::paper_for(kinseg_model::ModelKind::DUAL)
+    }
+
+    /// The paper's claim with `reference`, a network that reads simulated masks, as the proposed method (the
+    /// dual network in the paper; "dual-vgg" is its sim branch on TernausNet-11).
+    pub fn paper_for(reference: kinseg_model::ModelKind) -> Self {
         Self {
-            reference: kinseg_model::ModelKind::DUAL.as_str().to_string(),
+            reference: reference.as_str().to_string(),
             baselines: vec![
                 kinseg_model::ModelKind::RASNET.as_str().to_string(),
                 kinseg_model::ModelKind::TERNAUSNET11.as_str().to_string(),
             ],
-            reference_phrase: "The dual network".into(),
+            reference_phrase: if reference == kinseg_model::ModelKind::DUAL {
+                "The dual network".into()
+            } else {
+                format!("The dual network ({reference})")
+            },
             baseline_kind: "image-only".into(),
             unranked: vec![
                 kinseg_model::Segmenter::name(&kinseg_model::SimOnly::at(1, 1)).to_string(),
@@ -45,6 +58,7 @@ impl VerdictSpec {
                 "the paper: +6.22 clean, +4.68 with smoke over RASNet; +11.82 and +25.76 over TernausNet"
                     .into(),
             ),
+            twin: reference.image_only_twin().map(|k| k.as_str().to_string()),
         }
     }
 
@@ -307,6 +321,7 @@ mod tests {
             baseline_kind: "plain".into(),
             unranked: vec![],
             published: None,
+            twin: None,
         };
         let v = verdict(&t, &spec);
         assert_eq!(

@@ -46,9 +46,11 @@ pub struct CompareArgs {
     /// Frames per synthetic video (with `--synth`).
     #[arg(long)]
     frames: Option<usize>,
-    /// Methods, comma-separated: ternausnet11, rasnet, dual, dual-paper (the paper's dual network, without
-    /// kinseg's direct mask path), sim-only.
-    #[arg(long, default_value = "ternausnet11,rasnet,dual,sim-only")]
+    /// Methods, comma-separated: ternausnet11, rasnet, dual (the paper's dual network with kinseg's direct mask
+    /// path), dual-paper (without it), dual-vgg (dual's sim branch on TernausNet-11: the default, chosen on
+    /// validation IoU), sim-only. The first listed network that reads masks is the proposed method of the
+    /// verdict and the checks.
+    #[arg(long, default_value = "ternausnet11,rasnet,dual-vgg,sim-only")]
     models: String,
     /// Channel-width multiplier of every network (1.0: the published networks).
     #[arg(long)]
@@ -116,7 +118,7 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
             MethodChoice::SimOnly
         } else {
             MethodChoice::Net(name.parse().with_context(|| {
-                format!("--models {text:?}: {name:?} is not ternausnet11, rasnet, dual, dual-paper or sim-only")
+                format!("--models {text:?}: {name:?} is not ternausnet11, rasnet, dual, dual-paper, dual-vgg or sim-only")
             })?)
         };
         if out.contains(&w) {
@@ -125,7 +127,7 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
         out.push(w);
     }
     if out.is_empty() {
-        bail!("--models {text:?}: expected at least one of ternausnet11, rasnet, dual, dual-paper, sim-only");
+        bail!("--models {text:?}: expected at least one of ternausnet11, rasnet, dual, dual-paper, dual-vgg, sim-only");
     }
     Ok(out)
 }
@@ -281,12 +283,25 @@ fn parse_seeds(text: &str) -> anyhow::Result<Vec<u64>> {
     Ok(out)
 }
 
+/// The proposed method the verdict and the checks are about: the first listed network that reads simulated
+/// masks ("dual" when none is listed).
+fn proposed(methods: &[MethodChoice]) -> kinseg_model::ModelKind {
+    methods
+        .iter()
+        .find_map(|m| match m {
+            MethodChoice::Net(k) if k.needs_sim_mask() => Some(*k),
+            _ => None,
+        })
+        .unwrap_or(kinseg_model::ModelKind::DUAL)
+}
+
 /// Runs `kinseg compare`.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     // The process's clock: the first seed's stages include the synthesis; every later seed's clock starts with it.
     let mut timings = Some(Timings::start());
     let started = std::time::Instant::now();
     let methods = parse_models(&args.models)?;
+    let spec = VerdictSpec::paper_for(proposed(&methods));
     let levels = args
         .kinematic_noise
         .as_deref()
@@ -328,7 +343,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
             noise_levels_mm: levels.clone(),
             out_dir: out_dir.clone(),
             resume: args.resume,
-            verdict: VerdictSpec::paper(),
+            verdict: spec.clone(),
             calibrate: args.calibrate,
             train_together: !args.one_at_a_time,
         };
@@ -381,8 +396,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         reports.insert(format!("{seed}"), serde_json::from_str(&text)?);
     }
     if several {
-        let spec = VerdictSpec::paper();
-        let summary = summary_json(&summaries, &spec.reference, &spec.baselines)?;
+        let summary = summary_json(&summaries, &spec)?;
         kinseg_metrics::write_atomic(
             &args.out.join("report.json"),
             serde_json::to_string_pretty(&serde_json::json!({ "per_seed": reports }))?.as_bytes(),

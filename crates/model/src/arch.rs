@@ -44,6 +44,12 @@ pub trait Architecture: Send + Sync {
     /// training-memory estimate ([`crate::estimate_training_bytes`]).
     fn activation_bytes_per_pixel(&self) -> f64;
 
+    /// For a network that reads simulated masks: the registered image-only network with the same image
+    /// encoder and decoder (what the mask adds is measured against it). `None` for the others.
+    fn image_only_twin(&self) -> Option<&'static str> {
+        None
+    }
+
     /// The torchvision encoder whose ImageNet weights can initialise this network, if any.
     fn torchvision_encoder(&self) -> Option<EncoderArch> {
         None

@@ -86,14 +86,14 @@ pub const MASK_GAIN_INIT: f64 = 3.0;
 
 /// One sim block: conv1×1 → conv3×3 → conv3×3 stride 2, each + BN + ReLU. Keys `conv1.*`, `conv2.*`, `conv3.*`.
 #[derive(Debug, Clone)]
-struct SimBlock {
+pub(crate) struct SimBlock {
     c1: ConvBnRelu,
     c2: ConvBnRelu,
     c3: ConvBnRelu,
 }
 
 impl SimBlock {
-    fn new(cin: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(cin: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
         Ok(Self {
             c1: ConvBnRelu::new(cin, cout, 1, 1, 0, true, vb.pp("conv1"))?,
             c2: ConvBnRelu::new(cout, cout, 3, 1, 1, true, vb.pp("conv2"))?,
@@ -101,7 +101,7 @@ impl SimBlock {
         })
     }
 
-    fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+    pub(crate) fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let h = self.c1.forward_t(x, train)?;
         let h = self.c2.forward_t(&h, train)?;
         self.c3.forward_t(&h, train)
@@ -179,14 +179,9 @@ impl DualNet {
 
     /// Logits N×1×H×W from normalised frames N×3×H×W and simulated masks N×1×H×W in [0, 1].
     pub fn forward_t(&self, x: &Tensor, sim: &Tensor, train: bool) -> Result<Tensor> {
-        let (n, _, h, w) = x.dims4()?;
+        let (_, _, h, w) = x.dims4()?;
         check_size(h, w)?;
-        let (sn, sc, sh, sw) = sim.dims4()?;
-        if (sn, sc, sh, sw) != (n, 1, h, w) {
-            return Err(ModelError::Input(format!(
-                "simulated masks are {sn}×{sc}×{sh}×{sw}, the frames need {n}×1×{h}×{w}"
-            )));
-        }
+        check_sim_shape(x, sim)?;
         let f = self.encoder.forward_t(x, train)?;
         let rgb = [&f.stem, &f.layers[0], &f.layers[1], &f.layers[2]];
         let mut s = self.sim_stem.forward_t(sim, train)?;
@@ -203,10 +198,27 @@ impl DualNet {
         let k1 = Tensor::cat(&[e1, &outs[0]], 1)?;
         let logits = self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)?;
         match &self.mask_gain {
-            Some(g) => Ok(logits.add(&sim.affine(2.0, -1.0)?.broadcast_mul(g)?)?),
+            Some(g) => add_mask_residual(&logits, sim, g),
             None => Ok(logits),
         }
     }
+}
+
+/// The direct mask path of [`DualConfig::mask_residual`]: `logits + g · (2·mask − 1)`.
+pub(crate) fn add_mask_residual(logits: &Tensor, sim: &Tensor, gain: &Tensor) -> Result<Tensor> {
+    Ok(logits.add(&sim.affine(2.0, -1.0)?.broadcast_mul(gain)?)?)
+}
+
+/// Checks that the simulated masks `sim` are N×1×H×W for frames N×3×H×W.
+pub(crate) fn check_sim_shape(x: &Tensor, sim: &Tensor) -> Result<()> {
+    let (n, _, h, w) = x.dims4()?;
+    let (sn, sc, sh, sw) = sim.dims4()?;
+    if (sn, sc, sh, sw) != (n, 1, h, w) {
+        return Err(ModelError::Input(format!(
+            "simulated masks are {sn}×{sc}×{sh}×{sw}, the frames need {n}×1×{h}×{w}"
+        )));
+    }
+    Ok(())
 }
 
 impl NetModule for DualNet {
@@ -253,6 +265,11 @@ impl Architecture for DualArch {
 
     fn needs_sim_mask(&self) -> bool {
         true
+    }
+
+    /// RASNet: the RGB branch is its ResNet-50 and the decoder its decoder.
+    fn image_only_twin(&self) -> Option<&'static str> {
+        Some("rasnet")
     }
 
     fn has_batch_norm(&self) -> bool {

@@ -22,6 +22,7 @@ pub mod arch;
 pub mod bench;
 pub mod checkpoint;
 pub mod dual;
+pub mod dual_vgg;
 pub mod error;
 pub mod import;
 pub mod layers;

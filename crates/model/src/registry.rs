@@ -9,6 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::arch::Architecture;
 use crate::dual::DualArch;
+use crate::dual_vgg::DualVggArch;
 use crate::error::{ModelError, Result};
 use crate::rasnet::RasNetArch;
 use crate::ternausnet::TernausNet11Arch;
@@ -19,6 +20,7 @@ pub static ARCHITECTURES: &[&dyn Architecture] = &[
     &RasNetArch,
     &DualArch::DEFAULT,
     &DualArch::PAPER,
+    &DualVggArch,
 ];
 
 /// The registered networks ([`ARCHITECTURES`]).
@@ -40,6 +42,8 @@ impl ModelKind {
     pub const DUAL: Self = Self(&DualArch::DEFAULT);
     /// The paper's dual network, without the mask path ("dual-paper").
     pub const DUAL_PAPER: Self = Self(&DualArch::PAPER);
+    /// The dual network's sim branch on TernausNet-11 ("dual-vgg").
+    pub const DUAL_VGG: Self = Self(&DualVggArch);
 
     /// The handle of `arch` (registered or not).
     pub const fn of(arch: &'static dyn Architecture) -> Self {
@@ -64,6 +68,12 @@ impl ModelKind {
     /// Whether the network has batch norm (training then needs batches of at least 2).
     pub fn has_batch_norm(self) -> bool {
         self.0.has_batch_norm()
+    }
+
+    /// The registered image-only network with the same image encoder and decoder as this mask reader
+    /// ([`Architecture::image_only_twin`]).
+    pub fn image_only_twin(self) -> Option<Self> {
+        self.0.image_only_twin().and_then(Self::lookup_exact)
     }
 
     /// Checks an input size H×W (px) against the network's rule ([`Architecture::check_input_size`]).
@@ -121,7 +131,7 @@ impl fmt::Display for ModelKind {
     }
 }
 
-/// The registry's names, for messages: "ternausnet11, rasnet, dual or dual-paper".
+/// The registry's names, for messages: "ternausnet11, rasnet, dual, dual-paper or dual-vgg".
 pub(crate) fn registered_names() -> String {
     let names: Vec<&str> = ARCHITECTURES.iter().map(|a| a.name()).collect();
     match names.split_last() {

@@ -103,20 +103,20 @@ impl Vgg11Encoder {
 
 /// TernausNet's `DecoderBlock`: conv3×3 + ReLU → ConvTranspose(k4, s2, p1) + ReLU (keys `conv.*`, `deconv.*`).
 #[derive(Debug, Clone)]
-struct DecoderBlock {
+pub(crate) struct DecoderBlock {
     conv: Conv,
     deconv: Conv,
 }
 
 impl DecoderBlock {
-    fn new(cin: usize, mid: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+    pub(crate) fn new(cin: usize, mid: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
         Ok(Self {
             conv: conv2d(cin, mid, 3, 1, 1, true, vb.pp("conv"))?,
             deconv: conv_transpose2d(mid, cout, 4, 2, 1, vb.pp("deconv"))?,
         })
     }
 
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor> {
         Ok(self.deconv.forward_relu(&self.conv.forward_relu(x)?)?)
     }
 }
