@@ -1,6 +1,7 @@
 //! `kinseg compare --calibrate`: a test-time correction of each test video's kinematics computed from an
 //! image-only network's predictions on that video (never its ground truth), the simulated masks re-rendered with
-//! it, and the sim-mask methods tested again on them: the rows "sim-only (calibrated)" and "dual (calibrated)".
+//! it, and the sim-mask methods tested again on them: the rows "sim-only (calibrated)" and, for example,
+//! "dual-vgg (calibrated)".
 //!
 //! Each condition is calibrated from the frames as that condition shows them: the clean rows from the network's
 //! predictions on the clean frames, the smoke rows from its predictions on the smoky frames. In the

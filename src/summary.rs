@@ -636,5 +636,49 @@ mod tests {
             md.contains("| zero mask costs dual, smoke (≥ 5 points) | –, –, – | **no** |"),
             "{md}"
         );
+        // The dual network's image-only twin is RASNet: 80 − 75, 78 − 79, 82 − 70.
+        assert_eq!(j["twin"], json!("rasnet"));
+        assert!(
+            md.contains(
+                "| (for reference) dual − rasnet, its image-only twin, clean (> 0) | +5.00, -1.00, +12.00 | **no** |"
+            ),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn another_proposed_method_is_named_in_every_row_and_compared_with_its_own_twin() {
+        // The same medians, the proposed method being dual-vgg (its twin TernausNet-11).
+        let seeds: Vec<SeedSummary> = [
+            seed(0, 80.0, 75.0, 70.0),
+            seed(1, 78.0, 79.0, 60.0),
+            seed(2, 82.0, 70.0, 71.0),
+        ]
+        .into_iter()
+        .map(|mut s| {
+            for m in [&mut s.clean, &mut s.smoke, &mut s.occluded] {
+                let v = m.remove("dual").unwrap();
+                m.insert("dual-vgg".into(), v);
+            }
+            s
+        })
+        .collect();
+        let spec = VerdictSpec::paper_for(kinseg_model::ModelKind::DUAL_VGG);
+        assert_eq!(spec.reference, "dual-vgg");
+        assert_eq!(spec.reference_phrase, "The dual network (dual-vgg)");
+        let j = summary_json(&seeds, &spec).unwrap();
+        assert_eq!(j["reference"], json!("dual-vgg"));
+        assert_eq!(j["twin"], json!("ternausnet11"));
+        let md = seeds_markdown(&j, &[0, 1, 2]);
+        for row in [
+            "dual-vgg − best image-only network per seed: +5.00, -1.00, +11.00 points",
+            "| dual-vgg − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** |",
+            // 80 − 70, 78 − 60, 82 − 71.
+            "| (for reference) dual-vgg − ternausnet11, its image-only twin, clean (> 0) | +10.00, +18.00, +11.00 | yes |",
+            "| zero mask costs dual-vgg, smoke (≥ 5 points) | –, –, – | **no** |",
+        ] {
+            assert!(md.contains(row), "{row}\n{md}");
+        }
+        assert!(!md.contains("| dual − "), "{md}");
     }
 }

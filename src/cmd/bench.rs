@@ -34,7 +34,7 @@ use super::train::parse_hw;
 /// Arguments of `kinseg bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Network: ternausnet11, rasnet, dual or dual-paper (with --infer: only that one; default all four).
+    /// Network: ternausnet11, rasnet, dual, dual-paper or dual-vgg (with --infer: only that one; default all).
     #[arg(long, required_unless_present = "infer")]
     model: Option<String>,
     /// Width multiplier.

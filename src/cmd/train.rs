@@ -20,7 +20,8 @@ pub struct TrainArgs {
     data: PathBuf,
     #[command(flatten)]
     dataset: DatasetArgs,
-    /// Network: ternausnet11, rasnet, dual (kinseg's, with a direct mask path) or dual-paper (the paper's).
+    /// Network: ternausnet11, rasnet, dual (kinseg's, with a direct mask path), dual-paper (the paper's) or
+    /// dual-vgg (dual's sim branch on TernausNet-11).
     #[arg(long)]
     model: String,
     /// Channel-width multiplier (every channel count × W, at least 8); 1.0 is the published network.

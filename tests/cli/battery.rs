@@ -1286,7 +1286,7 @@ fn model_commands_refuse_bad_input() {
         t(
             "bad option (model)",
             &["--model", "unet"],
-            &["unet", "ternausnet11, rasnet, dual or dual-paper"],
+            &["unet", "ternausnet11, rasnet, dual, dual-paper or dual-vgg"],
         ),
         case(
             "train",

@@ -24,11 +24,11 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
     let rows = lines(&out);
     assert_eq!(
         rows.len(),
-        10,
-        "4 networks × 2 batch sizes + 2 end to end (the two dual networks):\n{out}"
+        13,
+        "5 networks × 2 batch sizes + 3 end to end (the three mask readers):\n{out}"
     );
     let mut seen = Vec::new();
-    for r in &rows[..8] {
+    for r in &rows[..10] {
         let batch = r["batch"].as_u64().unwrap() as f64;
         let ms = r["forward_ms_median"].as_f64().unwrap();
         let fps = r["frames_per_s"].as_f64().unwrap();
@@ -40,7 +40,7 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
             r["batch"].as_u64().unwrap(),
         ));
     }
-    for model in ["ternausnet11", "rasnet", "dual", "dual-paper"] {
+    for model in ["ternausnet11", "rasnet", "dual", "dual-paper", "dual-vgg"] {
         for batch in [1, 8] {
             assert!(
                 seen.contains(&(model.to_string(), batch)),
@@ -48,9 +48,11 @@ fn infer_reports_every_network_at_both_batch_sizes_and_the_dual_end_to_end() {
             );
         }
     }
-    assert_eq!(rows[9]["model"], "dual-paper");
-    assert_eq!(rows[9]["end_to_end"], true);
-    let e = &rows[8];
+    for (row, model) in [(11, "dual-paper"), (12, "dual-vgg")] {
+        assert_eq!(rows[row]["model"], model);
+        assert_eq!(rows[row]["end_to_end"], true);
+    }
+    let e = &rows[10];
     assert_eq!(e["model"], "dual");
     assert_eq!(e["end_to_end"], true);
     assert_eq!(e["frame_size"], "720x576");

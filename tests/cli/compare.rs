@@ -65,7 +65,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     // report.md: verdict, provenance, the three sections, every test video, the noise study, figure links.
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     for needle in [
-        "Paper's ordering dual > rasnet > ternausnet11",
+        "Paper's ordering dual-vgg > rasnet > ternausnet11",
         "- commit `",
         "- machine: ",
         "### iou (%): no smoke",
@@ -73,7 +73,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         "### dice (%): no smoke",
         "| overall |",
         &format!("| {} |", test[0].name),
-        "p ternausnet11 vs dual",
+        "p ternausnet11 vs dual-vgg",
         "## Kinematic-noise study",
         "against added base error: clean",
         "against added base error: smoke",
@@ -90,7 +90,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(j["settings"]["width"], 0.125);
     assert_eq!(j["settings"]["height_px"], 128);
     assert_eq!(j["settings"]["width_px"], 160);
-    for m in ["ternausnet11", "rasnet", "dual"] {
+    for m in ["ternausnet11", "rasnet", "dual-vgg"] {
         assert_eq!(j["training"][m]["epochs_done"], 2, "{m}");
         let v = j["training"][m]["best_val_iou"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&v), "{m}: {v}");
@@ -99,9 +99,9 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(tables.as_array().unwrap().len(), 2);
     assert_eq!(
         tables[0]["methods"],
-        serde_json::json!(["ternausnet11", "rasnet", "dual", "sim-only", "oracle"])
+        serde_json::json!(["ternausnet11", "rasnet", "dual-vgg", "sim-only", "oracle"])
     );
-    assert_eq!(tables[0]["reference"], "dual");
+    assert_eq!(tables[0]["reference"], "dual-vgg");
     assert!(j["verdict"]["ordering_reproduced_clean"].is_boolean());
     assert!(j["provenance"]["cores"].as_u64().unwrap() >= 1);
 
@@ -118,7 +118,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(body.len(), 2 * sections * 2 * 5, "{csv}");
     assert_eq!(
         body.iter()
-            .filter(|l| l.starts_with("iou,no smoke,overall,dual,"))
+            .filter(|l| l.starts_with("iou,no smoke,overall,dual-vgg,"))
             .count(),
         1
     );
@@ -162,8 +162,8 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         assert_eq!(cell(0.0, "clean", m), cell(5.0, "clean", m), "{m}");
     }
     assert_eq!(
-        cell(0.0, "clean", "dual"),
-        overall_median(tables, "iou", "no smoke", "dual")
+        cell(0.0, "clean", "dual-vgg"),
+        overall_median(tables, "iou", "no smoke", "dual-vgg")
     );
     assert!(
         cell(5.0, "clean", "sim-only") < cell(0.0, "clean", "sim-only"),
@@ -181,7 +181,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     // Mask reliance: every sim-mask method with zeroed and with shuffled masks. A blank mask gives sim-only an
     // empty prediction (IoU 0 on frames with tools); the shuffled masks are real masks of other frames.
     let rel = &j["mask_reliance"];
-    assert_eq!(rel["methods"], serde_json::json!(["dual", "sim-only"]));
+    assert_eq!(rel["methods"], serde_json::json!(["dual-vgg", "sim-only"]));
     let rel_rows = rel["rows"].as_array().unwrap();
     assert_eq!(rel_rows.len(), 2 * 2 * 2, "{rel}");
     let rel_cell = |control: &str, cond: &str, m: &str, key: &str| {
@@ -197,8 +197,8 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         0.0
     );
     assert_eq!(
-        rel_cell("zero mask", "clean", "dual", "recorded"),
-        overall_median(tables, "iou", "no smoke", "dual")
+        rel_cell("zero mask", "clean", "dual-vgg", "recorded"),
+        overall_median(tables, "iou", "no smoke", "dual-vgg")
     );
     assert!(
         rel_cell("shuffled mask", "clean", "sim-only", "controlled")
@@ -213,12 +213,15 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     let seed0 = &sj["per_seed"][0];
     assert_eq!(seed0["seed"], 5);
     assert_eq!(
-        seed0["clean"]["dual"].as_f64().unwrap(),
-        100.0 * overall_median(tables, "iou", "no smoke", "dual")
+        seed0["clean"]["dual-vgg"].as_f64().unwrap(),
+        100.0 * overall_median(tables, "iou", "no smoke", "dual-vgg")
     );
     assert_eq!(seed0["zero_mask"]["clean"]["sim-only"], 0.0);
     assert_eq!(sj["oracle"]["clean"].as_f64().unwrap(), 100.0 * oracle);
-    assert!(seed0["noise_mm"]["5"]["smoke"]["dual"].is_number(), "{sj}");
+    assert!(
+        seed0["noise_mm"]["5"]["smoke"]["dual-vgg"].is_number(),
+        "{sj}"
+    );
     assert!(sj["verdict"]["clean"]["every_seed"].is_boolean());
 
     // At 0 mm the noise study's renderer reproduces the dataset's simulated masks exactly.
@@ -235,7 +238,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     // The same checkpoint through `kinseg predict` + `kinseg eval` gives the report's numbers.
     let pred = dir.path().join("pred");
     let (eval_median, stdout) = predict_and_eval(
-        &out.join("models/dual/best.safetensors"),
+        &out.join("models/dual-vgg/best.safetensors"),
         &out.join("data"),
         &pred,
         &dir.path().join("gt"),
@@ -243,7 +246,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     );
     assert_eq!(
         eval_median,
-        overall_median(tables, "iou", "no smoke", "dual"),
+        overall_median(tables, "iou", "no smoke", "dual-vgg"),
         "{stdout}"
     );
 
@@ -253,7 +256,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         let (code, _, stderr) = kinseg(&[
             "predict",
             "--checkpoint",
-            &s(&out.join("models/dual/best.safetensors")),
+            &s(&out.join("models/dual-vgg/best.safetensors")),
             "--data",
             &s(&out.join("data")),
             "--out",
@@ -383,10 +386,10 @@ fn calibrate_adds_the_calibrated_rows_and_a_refused_correction_changes_nothing()
         serde_json::json!([
             "ternausnet11",
             "rasnet",
-            "dual",
+            "dual-vgg",
             "sim-only",
             "oracle",
-            "dual (calibrated)",
+            "dual-vgg (calibrated)",
             "sim-only (calibrated)"
         ])
     );
@@ -406,7 +409,7 @@ fn calibrate_adds_the_calibrated_rows_and_a_refused_correction_changes_nothing()
     };
     for (condition, section) in [("clean", "no smoke"), ("smoke", "smoke")] {
         if refused(condition) {
-            for m in ["sim-only", "dual"] {
+            for m in ["sim-only", "dual-vgg"] {
                 assert_eq!(
                     overall_median(tables, "iou", section, m),
                     overall_median(tables, "iou", section, &format!("{m} (calibrated)")),
@@ -418,7 +421,7 @@ fn calibrate_adds_the_calibrated_rows_and_a_refused_correction_changes_nothing()
     // The noise study has the calibrated methods at both levels, and report.md the calibration section.
     let methods = j["kinematic_noise"]["methods"].as_array().unwrap();
     assert!(
-        methods.iter().any(|m| m == "dual (calibrated)"),
+        methods.iter().any(|m| m == "dual-vgg (calibrated)"),
         "{methods:?}"
     );
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();

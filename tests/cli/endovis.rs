@@ -155,7 +155,7 @@ fn train_on_endovis2017() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("which dual, sim-only need(s)") && err.contains("ternausnet11, rasnet"),
+        err.contains("which dual-vgg, sim-only need(s)") && err.contains("ternausnet11, rasnet"),
         "{err}"
     );
 

@@ -216,11 +216,12 @@ fn encoder_writes_stage_outputs_and_refuses_bad_weights() {
 
 /// The dual network picks its mask up fast: on `synth --videos 4 --frames 16 --seed 9` (two training videos of 16
 /// frames), width 0.125, 128×160, 4 epochs, batch 4, seed 1 (32 steps: too few to learn the image), train →
-/// predict (best checkpoint) → eval gives dual a test median IoU ≥ 0.5, the simulated masks being 0.6–0.9 right;
-/// the paper's design (`dual-paper`, no direct mask path) does not. About a minute in release:
+/// predict (best checkpoint) → eval gives dual and dual-vgg (compare's proposed method) a test median IoU ≥ 0.5,
+/// the simulated masks being 0.6–0.9 right; the paper's design (`dual-paper`, no direct mask path) does not.
+/// About a minute and a half in release:
 /// `cargo test --release --test cli -- --ignored train::the_dual`.
 #[test]
-#[ignore = "trains two networks: about a minute in release"]
+#[ignore = "trains three networks: about a minute and a half in release"]
 fn the_dual_network_picks_its_mask_up_in_32_steps() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
@@ -258,6 +259,8 @@ fn the_dual_network_picks_its_mask_up_in_32_steps() {
     };
     let dual = median("dual");
     assert!(dual >= 0.5, "dual {dual}");
+    let dual_vgg = median("dual-vgg");
+    assert!(dual_vgg >= 0.5, "dual-vgg {dual_vgg}");
     let paper = median("dual-paper");
     assert!(paper < 0.5, "dual-paper {paper}");
 }

@@ -90,14 +90,31 @@ fn model_kind_names_parse_and_serialise_as_the_former_enum() {
     );
     let err = "unet".parse::<ModelKind>().unwrap_err().to_string();
     assert!(
-        err.contains("unknown model \"unet\"; expected ternausnet11, rasnet, dual or dual-paper"),
+        err.contains(
+            "unknown model \"unet\"; expected ternausnet11, rasnet, dual, dual-paper or dual-vgg"
+        ),
         "{err}"
     );
     let names: Vec<&str> = kinseg_model::architectures()
         .iter()
         .map(|a| a.name())
         .collect();
-    assert_eq!(names, ["ternausnet11", "rasnet", "dual", "dual-paper"]);
+    assert_eq!(
+        names,
+        ["ternausnet11", "rasnet", "dual", "dual-paper", "dual-vgg"]
+    );
+    assert!(ModelKind::DUAL_VGG.needs_sim_mask() && ModelKind::DUAL_VGG.has_batch_norm());
+    // What each mask reader's image branch is, as an image-only network.
+    assert_eq!(ModelKind::DUAL.image_only_twin(), Some(ModelKind::RASNET));
+    assert_eq!(
+        ModelKind::DUAL_PAPER.image_only_twin(),
+        Some(ModelKind::RASNET)
+    );
+    assert_eq!(
+        ModelKind::DUAL_VGG.image_only_twin(),
+        Some(ModelKind::TERNAUSNET11)
+    );
+    assert_eq!(ModelKind::RASNET.image_only_twin(), None);
     assert!(ModelKind::DUAL.needs_sim_mask() && ModelKind::DUAL.has_batch_norm());
     assert!(!ModelKind::TERNAUSNET11.needs_sim_mask() && !ModelKind::TERNAUSNET11.has_batch_norm());
     assert!(!ModelKind::RASNET.needs_sim_mask() && ModelKind::RASNET.has_batch_norm());
@@ -366,36 +383,56 @@ fn the_default_duals_logits_move_with_its_mask_gain_and_the_papers_has_none() {
     let frame = RgbImage::from_fn(64, 64, |x, y| {
         Rgb([(x * 4) as u8, (y * 4) as u8, ((x + y) * 2) as u8])
     });
-    let net = Network::new(ModelKind::DUAL, width, 0).unwrap();
-    let x = kinseg_model::frames_to_tensor(std::slice::from_ref(&frame), net.device()).unwrap();
-    let m = kinseg_model::masks_to_tensor(std::slice::from_ref(&mask), net.device()).unwrap();
-    let logits = |net: &Network| -> Vec<f32> {
-        net.forward_t(&x, Some(&m), false)
+    for kind in [ModelKind::DUAL, ModelKind::DUAL_VGG] {
+        let net = Network::new(kind, width, 0).unwrap();
+        let x = kinseg_model::frames_to_tensor(std::slice::from_ref(&frame), net.device()).unwrap();
+        let m = kinseg_model::masks_to_tensor(std::slice::from_ref(&mask), net.device()).unwrap();
+        let logits = |net: &Network| -> Vec<f32> {
+            net.forward_t(&x, Some(&m), false)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap()
+        };
+        // The gain is a learned scalar, initialised to 3. Raising it by 1 adds exactly 2·mask − 1 to every logit:
+        // +1 on the bar, −1 elsewhere (the path is logits + gain · (2·mask − 1)).
+        let vars: HashMap<String, candle_core::Var> =
+            net.sorted_vars().unwrap().into_iter().collect();
+        let gain = vars.get("mask_gain").expect("mask_gain");
+        assert_eq!(gain.as_tensor().to_vec1::<f32>().unwrap(), vec![3.0]);
+        let before = logits(&net);
+        gain.set(&Tensor::new(&[4.0f32], net.device()).unwrap())
+            .unwrap();
+        let after = logits(&net);
+        for (i, (a, b)) in after.iter().zip(&before).enumerate() {
+            let (px, py) = ((i % 64) as u32, (i / 64) as u32);
+            let expected = if mask.get_pixel(px, py).0[0] == 255 {
+                1.0
+            } else {
+                -1.0
+            };
+            assert!(
+                (a - b - expected).abs() < 1e-3 * (1.0 + b.abs()),
+                "{kind} ({px}, {py}): {b} → {a}"
+            );
+        }
+        // The decoder reads the mask too (the sim branch), not only the direct path: with the gain at 0, an
+        // empty mask gives other logits.
+        gain.set(&Tensor::new(&[0.0f32], net.device()).unwrap())
+            .unwrap();
+        let with_mask = logits(&net);
+        let blank = Tensor::zeros_like(&m).unwrap();
+        let without: Vec<f32> = net
+            .forward_t(&x, Some(&blank), false)
             .unwrap()
             .flatten_all()
             .unwrap()
             .to_vec1()
-            .unwrap()
-    };
-    // The gain is a learned scalar, initialised to 3. Raising it by 1 adds exactly 2·mask − 1 to every logit:
-    // +1 on the bar, −1 elsewhere (the path is logits + gain · (2·mask − 1)).
-    let vars: HashMap<String, candle_core::Var> = net.sorted_vars().unwrap().into_iter().collect();
-    let gain = vars.get("mask_gain").expect("mask_gain");
-    assert_eq!(gain.as_tensor().to_vec1::<f32>().unwrap(), vec![3.0]);
-    let before = logits(&net);
-    gain.set(&Tensor::new(&[4.0f32], net.device()).unwrap())
-        .unwrap();
-    let after = logits(&net);
-    for (i, (a, b)) in after.iter().zip(&before).enumerate() {
-        let (px, py) = ((i % 64) as u32, (i / 64) as u32);
-        let expected = if mask.get_pixel(px, py).0[0] == 255 {
-            1.0
-        } else {
-            -1.0
-        };
+            .unwrap();
         assert!(
-            (a - b - expected).abs() < 1e-3 * (1.0 + b.abs()),
-            "({px}, {py}): {b} → {a}"
+            with_mask.iter().zip(&without).any(|(a, b)| a != b),
+            "{kind}: the decoder ignores the mask"
         );
     }
     // The sim stem has 16 channels at 1/8 width (the paper's 64 · 1/8 = 8); the paper's network has no gain.
@@ -410,6 +447,7 @@ fn the_default_duals_logits_move_with_its_mask_gain_and_the_papers_has_none() {
             .unwrap()
     };
     assert_eq!(stem(ModelKind::DUAL), 16);
+    assert_eq!(stem(ModelKind::DUAL_VGG), 16);
     assert_eq!(stem(ModelKind::DUAL_PAPER), 8);
     assert!(!Network::new(ModelKind::DUAL_PAPER, width, 0)
         .unwrap()

@@ -240,14 +240,24 @@ fn shape_check(kind: ModelKind, width: f64, h: usize, w: usize) {
 
 #[test]
 fn shapes_at_256x320_width_0125() {
-    for kind in [ModelKind::TERNAUSNET11, ModelKind::RASNET, ModelKind::DUAL] {
+    for kind in [
+        ModelKind::TERNAUSNET11,
+        ModelKind::RASNET,
+        ModelKind::DUAL,
+        ModelKind::DUAL_VGG,
+    ] {
         shape_check(kind, 0.125, 256, 320);
     }
 }
 
 #[test]
 fn shapes_at_256x320_width_1() {
-    for kind in [ModelKind::TERNAUSNET11, ModelKind::RASNET, ModelKind::DUAL] {
+    for kind in [
+        ModelKind::TERNAUSNET11,
+        ModelKind::RASNET,
+        ModelKind::DUAL,
+        ModelKind::DUAL_VGG,
+    ] {
         shape_check(kind, 1.0, 256, 320);
     }
 }
@@ -573,6 +583,13 @@ fn encoder_weights_load_into_networks_and_bad_files_are_refused() {
     let vgg = Network::new(ModelKind::TERNAUSNET11, w, 0).unwrap();
     assert_eq!(
         kinseg_model::load_encoder_weights(&vgg, &fixture("vgg11_weights.safetensors")).unwrap(),
+        16
+    );
+    // The same 8 convolutions (weight, bias) into dual-vgg's RGB branch.
+    let dual_vgg = Network::new(ModelKind::DUAL_VGG, w, 0).unwrap();
+    assert_eq!(
+        kinseg_model::load_encoder_weights(&dual_vgg, &fixture("vgg11_weights.safetensors"))
+            .unwrap(),
         16
     );
     // Wrong width: a shape mismatch naming the key and both shapes; nothing set.
