@@ -29,14 +29,14 @@
 
 use std::any::Any;
 
-use candle_core::{Module, Tensor};
+use candle_core::Tensor;
 use candle_nn::VarBuilder;
 
 use crate::arch::{Architecture, EncoderArch, NetModule};
 use crate::dual::{add_mask_residual, check_sim_shape, SimBlock, DUAL, MASK_GAIN_INIT};
 use crate::error::{ModelError, Result};
-use crate::layers::{check_size, conv2d, max_pool2x2, Conv, ConvBnRelu, Width};
-use crate::ternausnet::{DecoderBlock, Vgg11Encoder};
+use crate::layers::{check_size, ConvBnRelu, Width};
+use crate::ternausnet::{TernausDecoder, Vgg11Encoder};
 
 /// The dual network on TernausNet-11 (see the module docs).
 #[derive(Debug, Clone)]
@@ -44,13 +44,7 @@ pub struct DualVggNet {
     encoder: Vgg11Encoder,
     sim_stem: ConvBnRelu,
     sim_blocks: Vec<SimBlock>,
-    center: DecoderBlock,
-    dec5: DecoderBlock,
-    dec4: DecoderBlock,
-    dec3: DecoderBlock,
-    dec2: DecoderBlock,
-    dec1: Conv,
-    last: Conv,
+    decoder: TernausDecoder,
     mask_gain: Tensor,
 }
 
@@ -59,9 +53,8 @@ impl DualVggNet {
     /// `center.*`, `dec5.*` … `dec2.*`, `dec1.*`, `final.*`, `mask_gain`.
     pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
         let encoder = Vgg11Encoder::new(width, vb.pp("encoder"))?;
-        let [c1, c2, c3, c4, c5] = encoder.stage_channels;
-        let w = |c: usize| width.ch(c);
-        let sim_stem_c = w(DUAL.sim_stem).max(DUAL.min_sim_stem);
+        let [_, c2, c3, c4, c5] = encoder.stage_channels;
+        let sim_stem_c = width.ch(DUAL.sim_stem).max(DUAL.min_sim_stem);
         let sim_stem = ConvBnRelu::new(1, sim_stem_c, 7, 2, 3, true, vb.pp("sim.stem"))?;
         // Block i reads the VGG stage at its input's resolution: conv2 … conv5.
         let rgb = [c2, c3, c4, c5];
@@ -69,7 +62,7 @@ impl DualVggNet {
         let mut sim_c = [0usize; 4];
         let mut sim_blocks = Vec::with_capacity(4);
         for i in 0..4 {
-            let cout = w(DUAL.sim_blocks[i]);
+            let cout = width.ch(DUAL.sim_blocks[i]);
             sim_blocks.push(SimBlock::new(
                 prev + rgb[i],
                 cout,
@@ -78,42 +71,16 @@ impl DualVggNet {
             sim_c[i] = cout;
             prev = cout;
         }
-        let nf = 32usize;
-        let center = DecoderBlock::new(c5 + sim_c[3], w(nf * 16), w(nf * 8), vb.pp("center"))?;
-        let dec5 = DecoderBlock::new(
-            w(nf * 8) + c5 + sim_c[2],
-            w(nf * 16),
-            w(nf * 8),
-            vb.pp("dec5"),
-        )?;
-        let dec4 = DecoderBlock::new(
-            w(nf * 8) + c4 + sim_c[1],
-            w(nf * 16),
-            w(nf * 4),
-            vb.pp("dec4"),
-        )?;
-        let dec3 = DecoderBlock::new(
-            w(nf * 4) + c3 + sim_c[0],
-            w(nf * 8),
-            w(nf * 2),
-            vb.pp("dec3"),
-        )?;
-        let dec2 = DecoderBlock::new(w(nf * 2) + c2 + sim_stem_c, w(nf * 4), w(nf), vb.pp("dec2"))?;
-        let dec1 = conv2d(w(nf) + c1, w(nf), 3, 1, 1, true, vb.pp("dec1"))?;
-        let last = conv2d(w(nf), 1, 1, 1, 0, true, vb.pp("final"))?;
+        // center reads block4, dec5 block3, dec4 block2, dec3 block1, dec2 the sim stem.
+        let extra = [sim_c[3], sim_c[2], sim_c[1], sim_c[0], sim_stem_c];
+        let decoder = TernausDecoder::new(width, encoder.stage_channels, extra, &vb)?;
         let mask_gain =
             vb.get_with_hints(1, "mask_gain", candle_nn::Init::Const(MASK_GAIN_INIT))?;
         Ok(Self {
             encoder,
             sim_stem,
             sim_blocks,
-            center,
-            dec5,
-            dec4,
-            dec3,
-            dec2,
-            dec1,
-            last,
+            decoder,
             mask_gain,
         })
     }
@@ -136,17 +103,10 @@ impl DualVggNet {
             s = block.forward_t(&Tensor::cat(&[&s, &e[i + 1]], 1)?, train)?;
             b.push(s.clone());
         }
-        let center = self
-            .center
-            .forward(&Tensor::cat(&[&max_pool2x2(&e[4])?, &b[3]], 1)?)?;
-        let d5 = self
-            .dec5
-            .forward(&Tensor::cat(&[&center, &e[4], &b[2]], 1)?)?;
-        let d4 = self.dec4.forward(&Tensor::cat(&[&d5, &e[3], &b[1]], 1)?)?;
-        let d3 = self.dec3.forward(&Tensor::cat(&[&d4, &e[2], &b[0]], 1)?)?;
-        let d2 = self.dec2.forward(&Tensor::cat(&[&d3, &e[1], &s0], 1)?)?;
-        let d1 = self.dec1.forward_relu(&Tensor::cat(&[&d2, &e[0]], 1)?)?;
-        add_mask_residual(&self.last.forward(&d1)?, sim, &self.mask_gain)
+        let logits = self
+            .decoder
+            .forward(&e, [&[&b[3]], &[&b[2]], &[&b[1]], &[&b[0]], &[&s0]])?;
+        add_mask_residual(&logits, sim, &self.mask_gain)
     }
 }
 

@@ -103,28 +103,30 @@ impl Vgg11Encoder {
 
 /// TernausNet's `DecoderBlock`: conv3×3 + ReLU → ConvTranspose(k4, s2, p1) + ReLU (keys `conv.*`, `deconv.*`).
 #[derive(Debug, Clone)]
-pub(crate) struct DecoderBlock {
+struct DecoderBlock {
     conv: Conv,
     deconv: Conv,
 }
 
 impl DecoderBlock {
-    pub(crate) fn new(cin: usize, mid: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+    fn new(cin: usize, mid: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
         Ok(Self {
             conv: conv2d(cin, mid, 3, 1, 1, true, vb.pp("conv"))?,
             deconv: conv_transpose2d(mid, cout, 4, 2, 1, vb.pp("deconv"))?,
         })
     }
 
-    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
         Ok(self.deconv.forward_relu(&self.conv.forward_relu(x)?)?)
     }
 }
 
-/// TernausNet-11 (see the module docs for the layer table).
+/// TernausNet-11's decoder: `center`, `dec5` … `dec2` (DecoderBlocks), `dec1` (conv3×3 + ReLU) and `final`
+/// (conv1×1), under the network's own prefix. A second branch's features can join every skip: `extra[i]` more
+/// input channels for `center`, `dec5`, `dec4`, `dec3`, `dec2` (all 0 in TernausNet-11; the sim branch's in
+/// [`crate::dual_vgg`]).
 #[derive(Debug, Clone)]
-pub struct TernausNet11 {
-    encoder: Vgg11Encoder,
+pub(crate) struct TernausDecoder {
     center: DecoderBlock,
     dec5: DecoderBlock,
     dec4: DecoderBlock,
@@ -134,22 +136,28 @@ pub struct TernausNet11 {
     last: Conv,
 }
 
-impl TernausNet11 {
-    /// Builds under `vb`: `encoder.features.N.*`, `center.*`, `dec5.*` … `dec2.*`, `dec1.*`, `final.*`.
-    pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
-        let encoder = Vgg11Encoder::new(width, vb.pp("encoder"))?;
-        let [c1, c2, c3, c4, c5] = encoder.stage_channels;
+impl TernausDecoder {
+    /// For an encoder with `stages` channels (conv1 … conv5).
+    pub(crate) fn new(
+        width: Width,
+        stages: [usize; 5],
+        extra: [usize; 5],
+        vb: &VarBuilder,
+    ) -> Result<Self> {
+        let [c1, c2, c3, c4, c5] = stages;
         let nf = 32usize;
         let w = |c: usize| width.ch(c);
-        let center = DecoderBlock::new(c5, w(nf * 16), w(nf * 8), vb.pp("center"))?;
-        let dec5 = DecoderBlock::new(w(nf * 8) + c5, w(nf * 16), w(nf * 8), vb.pp("dec5"))?;
-        let dec4 = DecoderBlock::new(w(nf * 8) + c4, w(nf * 16), w(nf * 4), vb.pp("dec4"))?;
-        let dec3 = DecoderBlock::new(w(nf * 4) + c3, w(nf * 8), w(nf * 2), vb.pp("dec3"))?;
-        let dec2 = DecoderBlock::new(w(nf * 2) + c2, w(nf * 4), w(nf), vb.pp("dec2"))?;
+        let block = |cin: usize, mid: usize, cout: usize, name: &str| {
+            DecoderBlock::new(cin, w(mid), w(cout), vb.pp(name))
+        };
+        let center = block(c5 + extra[0], nf * 16, nf * 8, "center")?;
+        let dec5 = block(w(nf * 8) + c5 + extra[1], nf * 16, nf * 8, "dec5")?;
+        let dec4 = block(w(nf * 8) + c4 + extra[2], nf * 16, nf * 4, "dec4")?;
+        let dec3 = block(w(nf * 4) + c3 + extra[3], nf * 8, nf * 2, "dec3")?;
+        let dec2 = block(w(nf * 2) + c2 + extra[4], nf * 4, nf, "dec2")?;
         let dec1 = conv2d(w(nf) + c1, w(nf), 3, 1, 1, true, vb.pp("dec1"))?;
         let last = conv2d(w(nf), 1, 1, 1, 0, true, vb.pp("final"))?;
         Ok(Self {
-            encoder,
             center,
             dec5,
             dec4,
@@ -158,6 +166,47 @@ impl TernausNet11 {
             dec1,
             last,
         })
+    }
+
+    /// Logits from the encoder's stages `e` (conv1 … conv5) and the second branch's features `extra` for the
+    /// same five inputs as [`TernausDecoder::new`]'s (empty slices in TernausNet-11): `center` reads
+    /// `[pool(conv5), extra[0]]`, `dec5` `[center, conv5, extra[1]]`, … `dec2` `[dec3, conv2, extra[4]]`, `dec1`
+    /// `[dec2, conv1]`.
+    pub(crate) fn forward(&self, e: &[Tensor], extra: [&[&Tensor]; 5]) -> Result<Tensor> {
+        let cat = |first: &Tensor, skip: Option<&Tensor>, more: &[&Tensor]| -> Result<Tensor> {
+            let mut parts: Vec<&Tensor> = vec![first];
+            parts.extend(skip);
+            parts.extend_from_slice(more);
+            Ok(Tensor::cat(&parts, 1)?)
+        };
+        let pooled = max_pool2x2(&e[4])?;
+        let center = if extra[0].is_empty() {
+            self.center.forward(&pooled)?
+        } else {
+            self.center.forward(&cat(&pooled, None, extra[0])?)?
+        };
+        let d5 = self.dec5.forward(&cat(&center, Some(&e[4]), extra[1])?)?;
+        let d4 = self.dec4.forward(&cat(&d5, Some(&e[3]), extra[2])?)?;
+        let d3 = self.dec3.forward(&cat(&d4, Some(&e[2]), extra[3])?)?;
+        let d2 = self.dec2.forward(&cat(&d3, Some(&e[1]), extra[4])?)?;
+        let d1 = self.dec1.forward_relu(&Tensor::cat(&[&d2, &e[0]], 1)?)?;
+        Ok(self.last.forward(&d1)?)
+    }
+}
+
+/// TernausNet-11 (see the module docs for the layer table).
+#[derive(Debug, Clone)]
+pub struct TernausNet11 {
+    encoder: Vgg11Encoder,
+    decoder: TernausDecoder,
+}
+
+impl TernausNet11 {
+    /// Builds under `vb`: `encoder.features.N.*`, `center.*`, `dec5.*` … `dec2.*`, `dec1.*`, `final.*`.
+    pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
+        let encoder = Vgg11Encoder::new(width, vb.pp("encoder"))?;
+        let decoder = TernausDecoder::new(width, encoder.stage_channels, [0; 5], &vb)?;
+        Ok(Self { encoder, decoder })
     }
 
     /// The encoder.
@@ -170,13 +219,7 @@ impl TernausNet11 {
         let (_, _, h, w) = x.dims4()?;
         check_size(h, w)?;
         let e = self.encoder.forward(x)?;
-        let center = self.center.forward(&max_pool2x2(&e[4])?)?;
-        let d5 = self.dec5.forward(&Tensor::cat(&[&center, &e[4]], 1)?)?;
-        let d4 = self.dec4.forward(&Tensor::cat(&[&d5, &e[3]], 1)?)?;
-        let d3 = self.dec3.forward(&Tensor::cat(&[&d4, &e[2]], 1)?)?;
-        let d2 = self.dec2.forward(&Tensor::cat(&[&d3, &e[1]], 1)?)?;
-        let d1 = self.dec1.forward_relu(&Tensor::cat(&[&d2, &e[0]], 1)?)?;
-        Ok(self.last.forward(&d1)?)
+        self.decoder.forward(&e, [&[]; 5])
     }
 }
 

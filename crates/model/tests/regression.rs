@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used)]
 //! Bit-identity of the networks across refactors: the FNV-1a hashes of every parameter after seeded
 //! initialisation, of a forward pass (eval and train mode) on a fixed input, of every variable after one
-//! Adam step and of that state saved as a checkpoint and loaded back, for all three networks at width 0.125 on 64×64 inputs.
+//! Adam step and of that state saved as a checkpoint and loaded back, for every network at width 0.125 on 64×64 inputs.
 //!
 //! The expected values are the independent source: they were recorded with the code as it was before the
 //! networks moved behind the `Architecture` trait and checkpoints into one file (the `enum Net` version of
@@ -210,6 +210,34 @@ fn dual_paper_is_bit_identical() {
     );
 }
 
+/// dual-vgg was added on 2026-12-23 on the AVX2 kind of CPU: its values were recorded there by the code that
+/// produced `docs/results-synthetic.md` (7427af5, in a worktree of that commit). The decoder it shares with
+/// TernausNet-11 since gives the same values and, after a training epoch, the same checkpoint bytes. On the AVX-512 kind only the seeded initialisation, which does not
+/// depend on the CPU, is checked.
+#[test]
+fn dual_vgg_is_bit_identical() {
+    let expected: [u64; 5] = [
+        0xfa9d2fd53187d242,
+        0x7772f2706580ffa6,
+        0x6f6d49919d8ded00,
+        0xadb9ed19ae2799c2,
+        0xadb9ed19ae2799c2,
+    ];
+    let got = hashes(ModelKind::DUAL_VGG);
+    let n = if avx512() { 1 } else { 5 };
+    assert_eq!(
+        got[..n]
+            .iter()
+            .map(|h| format!("{h:#018x}"))
+            .collect::<Vec<_>>(),
+        expected[..n]
+            .iter()
+            .map(|h| format!("{h:#018x}"))
+            .collect::<Vec<_>>(),
+        "dual-vgg: [init, eval forward, train forward, after one step, reloaded]"
+    );
+}
+
 /// Eval-mode outputs of every network are the same bits whether frames go through one at a time, in
 /// batches of 3 or all 8 together: each output element's sums run over the same terms in the same order
 /// whatever the batch, so inference and validation may batch as they like.
@@ -229,6 +257,7 @@ fn eval_outputs_do_not_depend_on_the_batch_size() {
         ModelKind::RASNET,
         ModelKind::DUAL,
         ModelKind::DUAL_PAPER,
+        ModelKind::DUAL_VGG,
     ] {
         let net = Network::new_on(kind, Width::new(0.125).unwrap(), 3, Device::Cpu).unwrap();
         let run = |lo: usize, len: usize| {
