@@ -8,7 +8,8 @@
 #
 # `docs/make_results.sh --calibrate [REPORT_DIR]` regenerates docs/results-calibrated.md instead: the same command
 # with --calibrate (the test-time calibration rows). With REPORT_DIR (the folder of an earlier run of the README
-# command, same commit of the training code) the dataset and checkpoints there are reused (--resume).
+# command, same commit of the training code) the dataset and checkpoints there are reused (--resume); its report
+# files are replaced by the calibrated run's, so pass a copy (for the README command, a copy of its seed0/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=results-synthetic
