@@ -153,7 +153,7 @@ impl SeedSummary {
 }
 
 /// `summary.json` of the seeds' summaries: `spec`'s reference (the dual network) against its baselines (the
-/// image-only networks); `twin` is its image-only twin.
+/// image-only networks), with the reference's image-only twin (`spec.twin`) for the checks' twin rows.
 pub fn summary_json(seeds: &[SeedSummary], spec: &VerdictSpec) -> Result<Value> {
     let (reference, baselines) = (spec.reference.as_str(), spec.baselines.as_slice());
     let first = seeds

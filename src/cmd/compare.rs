@@ -111,6 +111,13 @@ pub struct CompareArgs {
     out: PathBuf,
 }
 
+/// The methods `--models` takes, for messages: the registered networks and sim-only.
+fn method_names() -> String {
+    let mut names = kinseg_model::registry::names();
+    names.push(MethodChoice::SimOnly.name());
+    names.join(", ")
+}
+
 fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
     let mut out = Vec::new();
     for name in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -118,7 +125,10 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
             MethodChoice::SimOnly
         } else {
             MethodChoice::Net(name.parse().with_context(|| {
-                format!("--models {text:?}: {name:?} is not ternausnet11, rasnet, dual, dual-paper, dual-vgg or sim-only")
+                format!(
+                    "--models {text:?}: {name:?} is not one of {}",
+                    method_names()
+                )
             })?)
         };
         if out.contains(&w) {
@@ -127,7 +137,10 @@ fn parse_models(text: &str) -> anyhow::Result<Vec<MethodChoice>> {
         out.push(w);
     }
     if out.is_empty() {
-        bail!("--models {text:?}: expected at least one of ternausnet11, rasnet, dual, dual-paper, dual-vgg, sim-only");
+        bail!(
+            "--models {text:?}: expected at least one of {}",
+            method_names()
+        );
     }
     Ok(out)
 }

@@ -86,14 +86,14 @@ pub const MASK_GAIN_INIT: f64 = 3.0;
 
 /// One sim block: conv1×1 → conv3×3 → conv3×3 stride 2, each + BN + ReLU. Keys `conv1.*`, `conv2.*`, `conv3.*`.
 #[derive(Debug, Clone)]
-pub(crate) struct SimBlock {
+struct SimBlock {
     c1: ConvBnRelu,
     c2: ConvBnRelu,
     c3: ConvBnRelu,
 }
 
 impl SimBlock {
-    pub(crate) fn new(cin: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
+    fn new(cin: usize, cout: usize, vb: VarBuilder) -> Result<Self> {
         Ok(Self {
             c1: ConvBnRelu::new(cin, cout, 1, 1, 0, true, vb.pp("conv1"))?,
             c2: ConvBnRelu::new(cout, cout, 3, 1, 1, true, vb.pp("conv2"))?,
@@ -101,10 +101,68 @@ impl SimBlock {
         })
     }
 
-    pub(crate) fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+    fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let h = self.c1.forward_t(x, train)?;
         let h = self.c2.forward_t(&h, train)?;
         self.c3.forward_t(&h, train)
+    }
+}
+
+/// The sim branch of a [`DualConfig`]: the stem on the mask, then four [`SimBlock`]s, block i reading the
+/// previous sim output concatenated with the RGB feature it is given (keys `stem.*`, `block1.*` … `block4.*`).
+#[derive(Debug, Clone)]
+pub(crate) struct SimBranch {
+    stem: ConvBnRelu,
+    blocks: Vec<SimBlock>,
+    /// Output channels of the stem and of blocks 1–4.
+    pub(crate) channels: [usize; 5],
+}
+
+impl SimBranch {
+    /// The branch of `cfg` at `width`, for RGB features of `rgb` channels (block i's second input).
+    pub(crate) fn new(
+        cfg: &DualConfig,
+        width: Width,
+        rgb: [usize; 4],
+        vb: &VarBuilder,
+    ) -> Result<Self> {
+        let stem_c = width.ch(cfg.sim_stem).max(cfg.min_sim_stem);
+        let stem = ConvBnRelu::new(1, stem_c, 7, 2, 3, true, vb.pp("stem"))?;
+        let mut channels = [stem_c, 0, 0, 0, 0];
+        let mut blocks = Vec::with_capacity(4);
+        for i in 0..4 {
+            let cout = width.ch(cfg.sim_blocks[i]);
+            blocks.push(SimBlock::new(
+                channels[i] + rgb[i],
+                cout,
+                vb.pp(format!("block{}", i + 1)),
+            )?);
+            channels[i + 1] = cout;
+        }
+        Ok(Self {
+            stem,
+            blocks,
+            channels,
+        })
+    }
+
+    /// The stem's output and the four blocks' outputs, for masks `sim` and the RGB features `rgb` (each at the
+    /// resolution of the sim output it joins).
+    pub(crate) fn forward_t(
+        &self,
+        sim: &Tensor,
+        rgb: [&Tensor; 4],
+        train: bool,
+    ) -> Result<[Tensor; 5]> {
+        let block = |i: usize, prev: &Tensor| -> Result<Tensor> {
+            self.blocks[i].forward_t(&Tensor::cat(&[prev, rgb[i]], 1)?, train)
+        };
+        let s0 = self.stem.forward_t(sim, train)?;
+        let b1 = block(0, &s0)?;
+        let b2 = block(1, &b1)?;
+        let b3 = block(2, &b2)?;
+        let b4 = block(3, &b3)?;
+        Ok([s0, b1, b2, b3, b4])
     }
 }
 
@@ -113,8 +171,7 @@ impl SimBlock {
 pub struct DualNet {
     cfg: DualConfig,
     encoder: ResNet50Encoder,
-    sim_stem: ConvBnRelu,
-    sim_blocks: Vec<SimBlock>,
+    sim: SimBranch,
     decoder: RasDecoder,
     mask_gain: Option<Tensor>,
 }
@@ -135,26 +192,13 @@ impl DualNet {
             encoder.layer_channels[1],
             encoder.layer_channels[2],
         ];
-        let sim_stem_c = width.ch(cfg.sim_stem).max(cfg.min_sim_stem);
-        let sim_stem = ConvBnRelu::new(1, sim_stem_c, 7, 2, 3, true, vb.pp("sim.stem"))?;
-        let mut prev = sim_stem_c;
-        let mut sim_blocks = Vec::with_capacity(4);
-        let mut sim_c = [0usize; 4];
-        for i in 0..4 {
-            let cout = width.ch(cfg.sim_blocks[i]);
-            sim_blocks.push(SimBlock::new(
-                prev + rgb[cfg.rgb_inputs[i]],
-                cout,
-                vb.pp(format!("sim.block{}", i + 1)),
-            )?);
-            sim_c[i] = cout;
-            prev = cout;
-        }
+        let sim = SimBranch::new(&cfg, width, cfg.rgb_inputs.map(|k| rgb[k]), &vb.pp("sim"))?;
+        let [_, b1, b2, b3, b4] = sim.channels;
         let [l1, l2, l3, l4] = encoder.layer_channels;
         let decoder = RasDecoder::new(
             width,
-            l4 + sim_c[3],
-            [l3 + sim_c[2], l2 + sim_c[1], l1 + sim_c[0]],
+            l4 + b4,
+            [l3 + b3, l2 + b2, l1 + b1],
             vb.pp("decoder"),
         )?;
         let mask_gain = if cfg.mask_residual {
@@ -165,8 +209,7 @@ impl DualNet {
         Ok(Self {
             cfg,
             encoder,
-            sim_stem,
-            sim_blocks,
+            sim,
             decoder,
             mask_gain,
         })
@@ -184,18 +227,14 @@ impl DualNet {
         check_sim_shape(x, sim)?;
         let f = self.encoder.forward_t(x, train)?;
         let rgb = [&f.stem, &f.layers[0], &f.layers[1], &f.layers[2]];
-        let mut s = self.sim_stem.forward_t(sim, train)?;
-        let mut outs = Vec::with_capacity(4);
-        for (i, block) in self.sim_blocks.iter().enumerate() {
-            let input = Tensor::cat(&[&s, rgb[self.cfg.rgb_inputs[i]]], 1)?;
-            s = block.forward_t(&input, train)?;
-            outs.push(s.clone());
-        }
+        let [_, b1, b2, b3, b4] =
+            self.sim
+                .forward_t(sim, self.cfg.rgb_inputs.map(|k| rgb[k]), train)?;
         let [e1, e2, e3, e4] = &f.layers;
-        let deep = Tensor::cat(&[e4, &outs[3]], 1)?;
-        let k3 = Tensor::cat(&[e3, &outs[2]], 1)?;
-        let k2 = Tensor::cat(&[e2, &outs[1]], 1)?;
-        let k1 = Tensor::cat(&[e1, &outs[0]], 1)?;
+        let deep = Tensor::cat(&[e4, &b4], 1)?;
+        let k3 = Tensor::cat(&[e3, &b3], 1)?;
+        let k2 = Tensor::cat(&[e2, &b2], 1)?;
+        let k1 = Tensor::cat(&[e1, &b1], 1)?;
         let logits = self.decoder.forward_t(&deep, [&k3, &k2, &k1], train)?;
         match &self.mask_gain {
             Some(g) => add_mask_residual(&logits, sim, g),

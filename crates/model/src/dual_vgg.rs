@@ -33,17 +33,16 @@ use candle_core::Tensor;
 use candle_nn::VarBuilder;
 
 use crate::arch::{Architecture, EncoderArch, NetModule};
-use crate::dual::{add_mask_residual, check_sim_shape, SimBlock, DUAL, MASK_GAIN_INIT};
+use crate::dual::{add_mask_residual, check_sim_shape, SimBranch, DUAL, MASK_GAIN_INIT};
 use crate::error::{ModelError, Result};
-use crate::layers::{check_size, ConvBnRelu, Width};
+use crate::layers::{check_size, Width};
 use crate::ternausnet::{TernausDecoder, Vgg11Encoder};
 
 /// The dual network on TernausNet-11 (see the module docs).
 #[derive(Debug, Clone)]
 pub struct DualVggNet {
     encoder: Vgg11Encoder,
-    sim_stem: ConvBnRelu,
-    sim_blocks: Vec<SimBlock>,
+    sim: SimBranch,
     decoder: TernausDecoder,
     mask_gain: Tensor,
 }
@@ -53,33 +52,18 @@ impl DualVggNet {
     /// `center.*`, `dec5.*` … `dec2.*`, `dec1.*`, `final.*`, `mask_gain`.
     pub fn new(width: Width, vb: VarBuilder) -> Result<Self> {
         let encoder = Vgg11Encoder::new(width, vb.pp("encoder"))?;
-        let [_, c2, c3, c4, c5] = encoder.stage_channels;
-        let sim_stem_c = width.ch(DUAL.sim_stem).max(DUAL.min_sim_stem);
-        let sim_stem = ConvBnRelu::new(1, sim_stem_c, 7, 2, 3, true, vb.pp("sim.stem"))?;
         // Block i reads the VGG stage at its input's resolution: conv2 … conv5.
-        let rgb = [c2, c3, c4, c5];
-        let mut prev = sim_stem_c;
-        let mut sim_c = [0usize; 4];
-        let mut sim_blocks = Vec::with_capacity(4);
-        for i in 0..4 {
-            let cout = width.ch(DUAL.sim_blocks[i]);
-            sim_blocks.push(SimBlock::new(
-                prev + rgb[i],
-                cout,
-                vb.pp(format!("sim.block{}", i + 1)),
-            )?);
-            sim_c[i] = cout;
-            prev = cout;
-        }
+        let [_, c2, c3, c4, c5] = encoder.stage_channels;
+        let sim = SimBranch::new(&DUAL, width, [c2, c3, c4, c5], &vb.pp("sim"))?;
         // center reads block4, dec5 block3, dec4 block2, dec3 block1, dec2 the sim stem.
-        let extra = [sim_c[3], sim_c[2], sim_c[1], sim_c[0], sim_stem_c];
-        let decoder = TernausDecoder::new(width, encoder.stage_channels, extra, &vb)?;
+        let [s0, b1, b2, b3, b4] = sim.channels;
+        let decoder =
+            TernausDecoder::new(width, encoder.stage_channels, [b4, b3, b2, b1, s0], &vb)?;
         let mask_gain =
             vb.get_with_hints(1, "mask_gain", candle_nn::Init::Const(MASK_GAIN_INIT))?;
         Ok(Self {
             encoder,
-            sim_stem,
-            sim_blocks,
+            sim,
             decoder,
             mask_gain,
         })
@@ -96,16 +80,12 @@ impl DualVggNet {
         check_size(h, w)?;
         check_sim_shape(x, sim)?;
         let e = self.encoder.forward(x)?;
-        let s0 = self.sim_stem.forward_t(sim, train)?;
-        let mut s = s0.clone();
-        let mut b = Vec::with_capacity(4);
-        for (i, block) in self.sim_blocks.iter().enumerate() {
-            s = block.forward_t(&Tensor::cat(&[&s, &e[i + 1]], 1)?, train)?;
-            b.push(s.clone());
-        }
+        let [s0, b1, b2, b3, b4] = self
+            .sim
+            .forward_t(sim, [&e[1], &e[2], &e[3], &e[4]], train)?;
         let logits = self
             .decoder
-            .forward(&e, [&[&b[3]], &[&b[2]], &[&b[1]], &[&b[0]], &[&s0]])?;
+            .forward(&e, [&[&b4], &[&b3], &[&b2], &[&b1], &[&s0]])?;
         add_mask_residual(&logits, sim, &self.mask_gain)
     }
 }

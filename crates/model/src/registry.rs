@@ -131,9 +131,14 @@ impl fmt::Display for ModelKind {
     }
 }
 
+/// The registered networks' names, in [`ARCHITECTURES`]' order.
+pub fn names() -> Vec<&'static str> {
+    ARCHITECTURES.iter().map(|a| a.name()).collect()
+}
+
 /// The registry's names, for messages: "ternausnet11, rasnet, dual, dual-paper or dual-vgg".
 pub(crate) fn registered_names() -> String {
-    let names: Vec<&str> = ARCHITECTURES.iter().map(|a| a.name()).collect();
+    let names = names();
     match names.split_last() {
         Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
         Some((last, _)) => (*last).to_string(),

@@ -173,18 +173,19 @@ impl TernausDecoder {
     /// `[pool(conv5), extra[0]]`, `dec5` `[center, conv5, extra[1]]`, … `dec2` `[dec3, conv2, extra[4]]`, `dec1`
     /// `[dec2, conv1]`.
     pub(crate) fn forward(&self, e: &[Tensor], extra: [&[&Tensor]; 5]) -> Result<Tensor> {
+        // The channel concatenation of a decoder input; a lone tensor is passed as it is.
         let cat = |first: &Tensor, skip: Option<&Tensor>, more: &[&Tensor]| -> Result<Tensor> {
             let mut parts: Vec<&Tensor> = vec![first];
             parts.extend(skip);
             parts.extend_from_slice(more);
+            if parts.len() == 1 {
+                return Ok(first.clone());
+            }
             Ok(Tensor::cat(&parts, 1)?)
         };
-        let pooled = max_pool2x2(&e[4])?;
-        let center = if extra[0].is_empty() {
-            self.center.forward(&pooled)?
-        } else {
-            self.center.forward(&cat(&pooled, None, extra[0])?)?
-        };
+        let center = self
+            .center
+            .forward(&cat(&max_pool2x2(&e[4])?, None, extra[0])?)?;
         let d5 = self.dec5.forward(&cat(&center, Some(&e[4]), extra[1])?)?;
         let d4 = self.dec4.forward(&cat(&d5, Some(&e[3]), extra[2])?)?;
         let d3 = self.dec3.forward(&cat(&d4, Some(&e[2]), extra[3])?)?;
