@@ -65,6 +65,11 @@ pub struct TrainArgs {
     /// dropped; model selection on clean and corrupted validation frames): flips only, as the paper.
     #[arg(long)]
     no_recipe: bool,
+    /// The recipe without these image corruptions of its hard frames, comma-separated: tissue (tissue over
+    /// tools), distractors (tool-like bars), veil (the smooth veil), blur. An ablation; the validation copy is
+    /// corrupted the same way.
+    #[arg(long, value_name = "LIST", conflicts_with = "no_recipe")]
+    recipe_without: Option<String>,
     /// No random flips.
     #[arg(long)]
     no_flips: bool,
@@ -129,7 +134,15 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         max_minutes: args.max_minutes,
         threshold: 0.3,
         seed: args.seed,
-        recipe: (!args.no_recipe).then_some(kinseg_data::Recipe::DEFAULT),
+        recipe: match (&args.recipe_without, args.no_recipe) {
+            (_, true) => None,
+            (None, false) => Some(kinseg_data::Recipe::DEFAULT),
+            (Some(list), false) => Some(kinseg_data::Recipe {
+                corruptions: kinseg_data::Corruptions::without(list)
+                    .with_context(|| format!("--recipe-without {list:?}"))?,
+                ..kinseg_data::Recipe::DEFAULT
+            }),
+        },
     };
     // Before reading any frame: a batch that cannot fit in memory is refused now, not by an abort later.
     kinseg_model::check_memory(&cfg)?;
@@ -177,6 +190,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             "stopped_by_time": summary.stopped_by_time,
             "train_frames": train.len(),
             "val_frames": val.len(),
+            "recipe": cfg.recipe.map(|r| serde_json::json!({"without": r.corruptions.off()})),
         })
     );
     Ok(())

@@ -53,6 +53,7 @@ fn train_predict_eval_and_refusals() {
     assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(summary["epochs_done"], 1);
+    assert_eq!(summary["recipe"]["without"], serde_json::json!([]));
     let best = run.join("best.safetensors");
     assert!(best.is_file() && run.join("last.safetensors").is_file());
     let meta: serde_json::Value =
@@ -161,6 +162,28 @@ fn train_predict_eval_and_refusals() {
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("divisible by 32"), "{err}");
+    for (extra, expected) in [
+        (&["--recipe-without", "veil,smoke"][..], "\"smoke\""),
+        (
+            &["--recipe-without", "veil", "--no-recipe"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let (d, out) = (s(&data), s(&run));
+        let mut a = vec![
+            "train",
+            "--data",
+            &d,
+            "--model",
+            "ternausnet11",
+            "--out",
+            &out,
+        ];
+        a.extend_from_slice(extra);
+        let (code, _, err) = kinseg(&a);
+        assert_eq!(code, 2, "{extra:?}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+    }
     assert_eq!(before, (listing(&pred), listing(&run)));
 }
 

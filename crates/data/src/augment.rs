@@ -108,6 +108,71 @@ pub struct Recipe {
     pub morph_px: u32,
     /// Probability that the simulated mask is blank.
     pub dropout: f64,
+    /// Which image corruptions a hard sample may get ([`Corruptions::ALL`]; fewer is an ablation).
+    pub corruptions: Corruptions,
+}
+
+/// The image corruptions of a hard sample that the recipe uses (photometric jitter is always applied there).
+/// Turning one off is an ablation (`kinseg train --recipe-without veil`): its draw still happens, so the other
+/// corruptions of a sample are decided as with all on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Corruptions {
+    /// Tissue pasted over part of a tool.
+    pub tissue: bool,
+    /// Dark tool-like bars on tissue.
+    pub distractors: bool,
+    /// The smooth veil.
+    pub veil: bool,
+    /// The box blur.
+    pub blur: bool,
+}
+
+impl Corruptions {
+    /// Every corruption.
+    pub const ALL: Self = Self {
+        tissue: true,
+        distractors: true,
+        veil: true,
+        blur: true,
+    };
+
+    /// The names [`Corruptions::without`] accepts, in the order a hard sample gets them.
+    pub const NAMES: [&'static str; 4] = ["tissue", "distractors", "veil", "blur"];
+
+    /// Every corruption but those named in `list` (comma-separated [`Corruptions::NAMES`]).
+    pub fn without(list: &str) -> Result<Self, DataError> {
+        let mut c = Self::ALL;
+        for name in list.split(',').map(str::trim) {
+            let flag = match name {
+                "tissue" => &mut c.tissue,
+                "distractors" => &mut c.distractors,
+                "veil" => &mut c.veil,
+                "blur" => &mut c.blur,
+                _ => return Err(DataError::Invalid(format!(
+                    "recipe corruption {name:?} in {list:?}: expected a comma-separated list of {}",
+                    Self::NAMES.join(", ")
+                ))),
+            };
+            if !*flag {
+                return Err(DataError::Invalid(format!(
+                    "recipe corruption {name:?} appears twice in {list:?}"
+                )));
+            }
+            *flag = false;
+        }
+        Ok(c)
+    }
+
+    /// The names of the corruptions turned off (empty with all on).
+    pub fn off(&self) -> Vec<&'static str> {
+        let on = [self.tissue, self.distractors, self.veil, self.blur];
+        Self::NAMES
+            .iter()
+            .zip(on)
+            .filter(|(_, on)| !on)
+            .map(|(n, _)| *n)
+            .collect()
+    }
 }
 
 impl Recipe {
@@ -119,6 +184,7 @@ impl Recipe {
         misalign: 0.5,
         morph_px: 2,
         dropout: 0.1,
+        corruptions: Corruptions::ALL,
     };
 
     /// Fails unless every probability is in [0, 1].
@@ -159,17 +225,19 @@ pub fn corrupt_frame(
             label.dimensions()
         )));
     }
-    // Content first (what is in the scene), then the camera's look.
-    if rng.random_bool(recipe.corruption_p) {
+    // Content first (what is in the scene), then the camera's look. Each draw happens whether or not its
+    // corruption is on.
+    let on = recipe.corruptions;
+    if rng.random_bool(recipe.corruption_p) && on.tissue {
         tissue_over_tool(frame, label, rng);
     }
-    if rng.random_bool(recipe.corruption_p) {
+    if rng.random_bool(recipe.corruption_p) && on.distractors {
         distractors(frame, label, rng);
     }
-    if rng.random_bool(recipe.corruption_p) {
+    if rng.random_bool(recipe.corruption_p) && on.veil {
         veil(frame, rng);
     }
-    if rng.random_bool(recipe.corruption_p) {
+    if rng.random_bool(recipe.corruption_p) && on.blur {
         let radius = rng.random_range(1..=2);
         box_blur(frame, radius);
         box_blur(frame, radius);
@@ -543,6 +611,70 @@ mod tests {
         let small = GrayImage::new(8, 8);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert!(corrupt_frame(&mut f, &small, &Recipe::DEFAULT, &mut rng).is_err());
+    }
+
+    #[test]
+    fn corruptions_turn_off_by_name() {
+        let c = Corruptions::without("veil").unwrap();
+        assert_eq!(
+            c,
+            Corruptions {
+                veil: false,
+                ..Corruptions::ALL
+            }
+        );
+        assert_eq!(c.off(), ["veil"]);
+        assert!(Corruptions::ALL.off().is_empty());
+        let two = Corruptions::without("blur, tissue").unwrap();
+        assert_eq!(two.off(), ["tissue", "blur"]);
+        let e = Corruptions::without("veil,smoke").unwrap_err().to_string();
+        assert!(
+            e.contains("\"smoke\"") && e.contains("tissue, distractors, veil, blur"),
+            "{e}"
+        );
+        let e = Corruptions::without("veil,veil").unwrap_err().to_string();
+        assert!(e.contains("twice"), "{e}");
+    }
+
+    #[test]
+    fn a_corruption_turned_off_is_skipped_and_its_draw_kept() {
+        // With every corruption on each hard sample but all four off, the frame gets the photometric jitter that
+        // follows the four draws, and nothing else.
+        let (frame, label) = scene();
+        let none = Recipe {
+            corruption_p: 1.0,
+            corruptions: Corruptions {
+                tissue: false,
+                distractors: false,
+                veil: false,
+                blur: false,
+            },
+            ..Recipe::DEFAULT
+        };
+        let mut f = frame.clone();
+        corrupt_frame(&mut f, &label, &none, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+        let mut expected = frame.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..4 {
+            assert!(rng.random_bool(1.0));
+        }
+        jitter(&mut expected, &mut rng);
+        assert_eq!(f, expected);
+        // Only the veil off: neither the full recipe's frame nor the jitter-only one.
+        let no_veil = Recipe {
+            corruptions: Corruptions::without("veil").unwrap(),
+            ..none
+        };
+        let mut g = frame.clone();
+        corrupt_frame(&mut g, &label, &no_veil, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+        let mut all = frame.clone();
+        let full = Recipe {
+            corruptions: Corruptions::ALL,
+            ..none
+        };
+        corrupt_frame(&mut all, &label, &full, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+        assert_ne!(g, all);
+        assert_ne!(g, f);
     }
 
     #[test]

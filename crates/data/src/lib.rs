@@ -16,7 +16,7 @@ pub mod smoke;
 pub mod synth;
 pub mod truth;
 
-pub use augment::{corrupt_frame, perturb_mask, KinematicJitter, Recipe};
+pub use augment::{corrupt_frame, perturb_mask, Corruptions, KinematicJitter, Recipe};
 pub use endovis::{
     open_endovis2017, open_endovis2018, read_endovis2018_tool_colours, DatasetFormat, EndoVisSplit,
     ENDOVIS2018_TOOL_CLASSES,
