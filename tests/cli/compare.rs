@@ -250,6 +250,35 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         "{stdout}"
     );
 
+    // `kinseg train` with the quick preset's settings (and the training seed, which is --seed here) reproduces compare's image-only network byte for byte:
+    // the recipe draws the same for it whether or not a network that reads masks trains beside it.
+    let alone = dir.path().join("ternausnet11_alone");
+    let (code, _, stderr) = kinseg(&[
+        "train",
+        "--data",
+        &s(&out.join("data")),
+        "--model",
+        "ternausnet11",
+        "--width",
+        "0.125",
+        "--size",
+        "128x160",
+        "--epochs",
+        "2",
+        "--batch",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        &s(&alone),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        std::fs::read(alone.join("best.safetensors")).unwrap()
+            == std::fs::read(out.join("models/ternausnet11/best.safetensors")).unwrap(),
+        "ternausnet11 trained alone differs from compare's"
+    );
+
     // Predict in two shards (as a Slurm array would): the union is the single run, byte for byte.
     let sharded = dir.path().join("pred_sharded");
     for i in ["0", "1"] {

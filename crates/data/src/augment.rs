@@ -148,10 +148,12 @@ impl Corruptions {
                 "distractors" => &mut c.distractors,
                 "veil" => &mut c.veil,
                 "blur" => &mut c.blur,
-                _ => return Err(DataError::Invalid(format!(
+                _ => {
+                    return Err(DataError::Invalid(format!(
                     "recipe corruption {name:?} in {list:?}: expected a comma-separated list of {}",
                     Self::NAMES.join(", ")
-                ))),
+                )))
+                }
             };
             if !*flag {
                 return Err(DataError::Invalid(format!(

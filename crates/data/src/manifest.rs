@@ -79,8 +79,9 @@ impl std::str::FromStr for Split {
 }
 
 impl std::fmt::Display for Split {
+    /// Honours width and alignment (`{:5}` pads "val"), as `str` does.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
+        f.pad(match self {
             Self::Train => "train",
             Self::Val => "val",
             Self::Test => "test",

@@ -62,9 +62,14 @@ pub fn load_split(
     load_split_with_variants(ds, split, height, width, need_sim, 0, 0)
 }
 
-/// [`load_split`], and with `need_sim` each video with kinematics, a rig and a camera also rendered again
+/// [`load_split`], and each video with simulated masks, kinematics, a rig and a camera also rendered again
 /// `variants` times with [`KinematicJitter`] draws `0..variants` of `seed` (the default rasteriser at the
 /// frames' size, then the same crop and resize), into [`Sample::sim_variants`].
+///
+/// The variants are rendered whether or not `need_sim` (whether the network reads masks), as the recorded
+/// masks are read whenever they exist: the recipe's draws for a sample depend on the sample alone, so an
+/// image-only network trains to the same weights alone (`kinseg train`) and beside any other networks
+/// (`kinseg compare --models …`).
 pub fn load_split_with_variants(
     ds: &Dataset,
     split: Split,
@@ -77,8 +82,8 @@ pub fn load_split_with_variants(
     let mut out = Vec::new();
     for video in ds.split(split) {
         let pre = video.preprocess(height, width);
-        let rerender = need_sim
-            && variants > 0
+        let rerender = variants > 0
+            && (need_sim || video.frames.iter().any(|r| r.simulation.is_some()))
             && video.kinematics.is_some()
             && video.rig.is_some()
             && video.camera.is_some();

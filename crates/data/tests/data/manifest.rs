@@ -321,3 +321,13 @@ fn the_manifest_crop_rule_resolves_per_video_and_is_checked() {
         );
     }
 }
+
+#[test]
+fn split_names_pad_like_strings() {
+    // The synth summary's split column: "val" padded to the width of "train".
+    assert_eq!(format!("{:5}|", Split::Val), "val  |");
+    assert_eq!(
+        format!("{:>5}|{}", Split::Test, Split::Train),
+        " test|train"
+    );
+}
