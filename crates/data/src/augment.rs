@@ -143,18 +143,14 @@ impl Corruptions {
     pub fn without(list: &str) -> Result<Self, DataError> {
         let mut c = Self::ALL;
         for name in list.split(',').map(str::trim) {
-            let flag = match name {
-                "tissue" => &mut c.tissue,
-                "distractors" => &mut c.distractors,
-                "veil" => &mut c.veil,
-                "blur" => &mut c.blur,
-                _ => {
-                    return Err(DataError::Invalid(format!(
+            let Some(i) = Self::NAMES.iter().position(|n| *n == name) else {
+                return Err(DataError::Invalid(format!(
                     "recipe corruption {name:?} in {list:?}: expected a comma-separated list of {}",
                     Self::NAMES.join(", ")
-                )))
-                }
+                )));
             };
+            let flags = c.flags_mut();
+            let flag = &mut *flags[i];
             if !*flag {
                 return Err(DataError::Invalid(format!(
                     "recipe corruption {name:?} appears twice in {list:?}"
@@ -174,6 +170,16 @@ impl Corruptions {
             .filter(|(_, on)| !on)
             .map(|(n, _)| *n)
             .collect()
+    }
+
+    /// The flags in the order of [`Corruptions::NAMES`].
+    fn flags_mut(&mut self) -> [&mut bool; 4] {
+        [
+            &mut self.tissue,
+            &mut self.distractors,
+            &mut self.veil,
+            &mut self.blur,
+        ]
     }
 }
 
