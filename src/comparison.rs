@@ -14,7 +14,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use kinseg_calibrate::{CalibrationOptions, VideoCalibrator};
-use kinseg_data::{generate, DataError, Dataset, Split, SynthConfig, SynthJob, DEFAULT_ALPHA};
+use kinseg_data::{
+    generate, DataError, Dataset, KinematicJitter, Split, SynthConfig, SynthJob, DEFAULT_ALPHA,
+};
 use kinseg_metrics::{
     write_box_plot, write_png, BoxPlotOptions, Dice, Iou, MetricsError, Report, Subset, Table,
     Threshold,
@@ -520,8 +522,8 @@ impl Comparison {
             let (h, w) = (s.height_px as u32, s.width_px as u32);
             let need_sim = nets.iter().any(|k| k.needs_sim_mask());
             let variants = if s.recipe { MASK_VARIANTS } else { 0 };
-            let split =
-                |sp| load_split_with_variants(ds, sp, h, w, need_sim, variants, s.train_seed);
+            let jitter = KinematicJitter::new(s.train_seed, 0);
+            let split = |sp| load_split_with_variants(ds, sp, h, w, need_sim, variants, jitter);
             let train = split(Split::Train)?;
             let val = split(Split::Val)?;
             if train.is_empty() || val.is_empty() {

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 use kinseg::experiment::predict_at_ground_truth;
+use kinseg::{noise_simulation, perturbed_simulation};
 use kinseg_data::{
     add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, Split,
     DEFAULT_ALPHA,
@@ -44,6 +45,19 @@ pub struct PredictArgs {
     /// Smoke intensity.
     #[arg(long, default_value_t = DEFAULT_ALPHA)]
     alpha: f64,
+    /// Feed the network masks rendered again from each video's kinematics with this much added base (hand-eye)
+    /// error, mm, instead of the recorded `simulation/` masks: `kinseg compare`'s kinematic-noise study, on any
+    /// split (needs a network that reads masks, and videos with kinematics, rig and camera).
+    #[arg(long, value_name = "MM")]
+    base_error_mm: Option<f64>,
+    /// Seed of the added error's directions (`kinseg compare` uses its data seed).
+    #[arg(
+        long,
+        value_name = "SEED",
+        default_value_t = 0,
+        requires = "base_error_mm"
+    )]
+    base_error_seed: u64,
     /// Frames per forward pass.
     #[arg(long, default_value_t = 4)]
     batch: usize,
@@ -74,8 +88,19 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         .with_context(|| format!("{}: cannot load the checkpoint", args.checkpoint.display()))?;
     // The network sees its frames at the size it was trained at (the checkpoint's).
     let net = net.with_input_size(meta.input_height as u32, meta.input_width as u32)?;
+    if let Some(mm) = args.base_error_mm {
+        if !meta.model.needs_sim_mask() {
+            bail!(
+                "--base-error-mm {mm}: {} reads no simulated mask",
+                meta.model
+            );
+        }
+        // Checked before any frame is read.
+        noise_simulation(mm, args.base_error_seed)
+            .with_context(|| format!("--base-error-mm {mm}"))?;
+    }
     let opened = args.dataset.open(&args.data)?;
-    if meta.model.needs_sim_mask() {
+    if meta.model.needs_sim_mask() && args.base_error_mm.is_none() {
         opened.require_sim_masks(&[meta.model.as_str()])?;
     }
     if args.gt_out.is_some() {
@@ -90,11 +115,11 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
     // This shard's frames: item k of the split's frames in manifest order (videos, then frames, both sorted),
     // less those already written when asked to skip them.
     let shard = args.shard.resolve()?;
-    let mut mine: Vec<(&kinseg_data::Video, Vec<&FrameRecord>)> = Vec::new();
+    let mut mine: Vec<(&kinseg_data::Video, Vec<(usize, &FrameRecord)>)> = Vec::new();
     let mut k = 0usize;
     for video in &videos {
         let mut recs = Vec::new();
-        for rec in &video.frames {
+        for (i, rec) in video.frames.iter().enumerate() {
             let done = args.skip_existing
                 && args
                     .out
@@ -107,7 +132,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                         .is_file()
                 });
             if shard.contains(k) && !done {
-                recs.push(rec);
+                recs.push((i, rec));
             }
             k += 1;
         }
@@ -121,17 +146,41 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         let dir = args.out.join(&video.name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
+        // The noise study's masks of the whole video (frame i = time step i), when asked for.
+        let perturbed = match args.base_error_mm {
+            Some(mm) => Some(
+                perturbed_simulation(video, mm, args.base_error_seed).with_context(|| {
+                    format!(
+                        "video {}: cannot render its masks with {mm} mm of base error",
+                        video.name
+                    )
+                })?,
+            ),
+            None => None,
+        };
+        if let Some(masks) = &perturbed {
+            if masks.len() != video.frames.len() {
+                bail!(
+                    "video {}: {} frames but {} time steps of kinematics",
+                    video.name,
+                    video.frames.len(),
+                    masks.len()
+                );
+            }
+        }
         for chunk in recs.chunks(args.batch) {
             let mut frames = Vec::with_capacity(chunk.len());
             let mut sims = Vec::with_capacity(chunk.len());
             let mut gts = Vec::with_capacity(chunk.len());
-            for rec in chunk {
+            for &(i, rec) in chunk {
                 let mut frame = read_rgb(&rec.frame)?;
                 if let Some(seed) = args.smoke {
                     add_smoke(&mut frame, frame_seed(seed, &rec.name), args.alpha)?;
                 }
                 frames.push(frame);
-                if net.needs_sim_mask() {
+                if let Some(masks) = &perturbed {
+                    sims.push(masks[i].clone());
+                } else if net.needs_sim_mask() {
                     let path = rec.simulation.as_ref().with_context(|| {
                         format!(
                             "frame {} of {} has no simulated mask, which {} needs",
@@ -158,15 +207,15 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                 bail!(
                     "video {}: ground truth of frame {} is {w}×{h}, of frame {} {}×{}",
                     video.name,
-                    chunk[bad].name,
-                    chunk[0].name,
+                    chunk[bad].1.name,
+                    chunk[0].1.name,
                     gt_size.0,
                     gt_size.1
                 );
             }
             let sims_ref = net.needs_sim_mask().then_some(sims.as_slice());
             let probs = predict_at_ground_truth(&net, &frames, sims_ref, gt_size, video.crop)?;
-            for ((rec, full), gt) in chunk.iter().zip(&probs).zip(&gts) {
+            for (((_, rec), full), gt) in chunk.iter().zip(&probs).zip(&gts) {
                 write_png(&dir.join(format!("{}.png", rec.name)), full)?;
                 if let (Some(g), Some(gt)) = (&args.gt_out, gt) {
                     let gdir = g.join(&video.name);

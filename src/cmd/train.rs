@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg_data::Split;
+use kinseg_data::{KinematicJitter, Split};
 use kinseg_model::{load_split_with_variants, LossKind, ModelKind, TrainConfig};
 
 use super::dataset_args::DatasetArgs;
@@ -70,6 +70,10 @@ pub struct TrainArgs {
     /// corrupted the same way.
     #[arg(long, value_name = "LIST", conflicts_with = "no_recipe")]
     recipe_without: Option<String>,
+    /// The largest base translation (mm) of the kinematic jitter that renders the recipe's misaligned masks
+    /// (default 6). An ablation: the README command uses the default.
+    #[arg(long, value_name = "MM", conflicts_with = "no_recipe")]
+    jitter_mm: Option<f64>,
     /// No random flips.
     #[arg(long)]
     no_flips: bool,
@@ -121,6 +125,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             bail!("--max-minutes {m}: expected a non-negative, finite number of minutes");
         }
     }
+    let jitter_mm = args.jitter_mm.unwrap_or(KinematicJitter::DEFAULT_MAX_MM);
+    if !(jitter_mm.is_finite() && jitter_mm >= 0.0) {
+        bail!("--jitter-mm {jitter_mm}: expected a non-negative, finite translation in mm");
+    }
     let cfg = TrainConfig {
         model,
         width: args.width,
@@ -158,10 +166,13 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     } else {
         kinseg::comparison::MASK_VARIANTS
     };
+    let jitter = KinematicJitter {
+        max_mm: jitter_mm,
+        ..KinematicJitter::new(args.seed, 0)
+    };
     let (h32, w32) = (h as u32, w as u32);
-    let train =
-        load_split_with_variants(&ds, Split::Train, h32, w32, need_sim, variants, args.seed)?;
-    let val = load_split_with_variants(&ds, Split::Val, h32, w32, need_sim, variants, args.seed)?;
+    let train = load_split_with_variants(&ds, Split::Train, h32, w32, need_sim, variants, jitter)?;
+    let val = load_split_with_variants(&ds, Split::Val, h32, w32, need_sim, variants, jitter)?;
     let init = args
         .encoder_weights
         .as_deref()
@@ -190,7 +201,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             "stopped_by_time": summary.stopped_by_time,
             "train_frames": train.len(),
             "val_frames": val.len(),
-            "recipe": cfg.recipe.map(|r| serde_json::json!({"without": r.corruptions.off()})),
+            "recipe": cfg.recipe.map(|r| serde_json::json!({
+                "without": r.corruptions.off(),
+                "jitter_mm": jitter_mm,
+            })),
         })
     );
     Ok(())

@@ -54,6 +54,7 @@ fn train_predict_eval_and_refusals() {
     let summary: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(summary["epochs_done"], 1);
     assert_eq!(summary["recipe"]["without"], serde_json::json!([]));
+    assert_eq!(summary["recipe"]["jitter_mm"], 6.0);
     let best = run.join("best.safetensors");
     assert!(best.is_file() && run.join("last.safetensors").is_file());
     let meta: serde_json::Value =
@@ -93,6 +94,37 @@ fn train_predict_eval_and_refusals() {
     }
     let (code, _, err) = kinseg(&["eval", "--pred", &s(&pred), "--gt", &s(&gt)]);
     assert_eq!(code, 0, "{err}");
+
+    // Masks rendered again with 0 mm of base error are synth's own masks, so the predictions are the same bytes;
+    // 10 mm moves the masks, and the dual network's direct mask path moves its output with them.
+    let predict_with_error = |mm: &str, out: &Path| {
+        let (code, _, err) = kinseg(&[
+            "predict",
+            "--checkpoint",
+            &s(&best),
+            "--data",
+            &s(&data),
+            "--split",
+            "test",
+            "--base-error-mm",
+            mm,
+            "--base-error-seed",
+            "0",
+            "--out",
+            &s(out),
+        ]);
+        assert_eq!(code, 0, "{mm} mm: {err}");
+        listing(out)
+            .into_iter()
+            .map(|(f, _)| std::fs::read(f).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let recorded: Vec<_> = files
+        .iter()
+        .map(|(f, _)| std::fs::read(f).unwrap())
+        .collect();
+    assert!(recorded == predict_with_error("0", &dir.path().join("pred0")));
+    assert!(recorded != predict_with_error("10", &dir.path().join("pred10")));
 
     // Refusals: nothing under pred/ or run/ changes.
     let before = (listing(&pred), listing(&run));
@@ -168,6 +200,12 @@ fn train_predict_eval_and_refusals() {
             &["--recipe-without", "veil", "--no-recipe"][..],
             "cannot be used with",
         ),
+        (&["--jitter-mm", "-1"][..], "--jitter-mm -1: expected"),
+        (&["--jitter-mm", "NaN"][..], "--jitter-mm NaN: expected"),
+        (
+            &["--jitter-mm", "5", "--no-recipe"][..],
+            "cannot be used with",
+        ),
     ] {
         let (d, out) = (s(&data), s(&run));
         let mut a = vec![
@@ -184,6 +222,22 @@ fn train_predict_eval_and_refusals() {
         assert_eq!(code, 2, "{extra:?}");
         assert!(err.contains(expected), "{extra:?}: {err}");
     }
+    let (code, _, err) = kinseg(&[
+        "predict",
+        "--checkpoint",
+        &s(&best),
+        "--data",
+        &s(&data),
+        "--base-error-mm",
+        "-2",
+        "--out",
+        &s(&pred),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("base error -2 mm: expected a non-negative"),
+        "{err}"
+    );
     assert_eq!(before, (listing(&pred), listing(&run)));
 }
 

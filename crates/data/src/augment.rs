@@ -50,12 +50,15 @@ pub struct KinematicJitter {
 }
 
 impl KinematicJitter {
-    /// Draw `variant` of `seed` with the recipe's default ranges: 6 mm, 2°, 1° and 2 mm.
+    /// The recipe's default largest base translation, mm.
+    pub const DEFAULT_MAX_MM: f64 = 6.0;
+
+    /// Draw `variant` of `seed` with the recipe's default ranges: [`Self::DEFAULT_MAX_MM`], 2°, 1° and 2 mm.
     pub fn new(seed: u64, variant: u32) -> Self {
         Self {
             seed,
             variant,
-            max_mm: 6.0,
+            max_mm: Self::DEFAULT_MAX_MM,
             max_deg: 2.0,
             max_joint_deg: 1.0,
             max_joint_mm: 2.0,

@@ -59,12 +59,20 @@ pub fn load_split(
     width: u32,
     need_sim: bool,
 ) -> Result<Vec<Sample>> {
-    load_split_with_variants(ds, split, height, width, need_sim, 0, 0)
+    load_split_with_variants(
+        ds,
+        split,
+        height,
+        width,
+        need_sim,
+        0,
+        KinematicJitter::new(0, 0),
+    )
 }
 
 /// [`load_split`], and each video with simulated masks, kinematics, a rig and a camera also rendered again
-/// `variants` times with [`KinematicJitter`] draws `0..variants` of `seed` (the default rasteriser at the
-/// frames' size, then the same crop and resize), into [`Sample::sim_variants`].
+/// `variants` times with draws `0..variants` of `jitter` (its seed and ranges; its own `variant` is ignored),
+/// with the default rasteriser at the frames' size, then the same crop and resize, into [`Sample::sim_variants`].
 ///
 /// The variants are rendered whether or not `need_sim` (whether the network reads masks), as the recorded
 /// masks are read whenever they exist: the recipe's draws for a sample depend on the sample alone, so an
@@ -77,7 +85,7 @@ pub fn load_split_with_variants(
     width: u32,
     need_sim: bool,
     variants: u32,
-    seed: u64,
+    jitter: KinematicJitter,
 ) -> Result<Vec<Sample>> {
     let mut out = Vec::new();
     for video in ds.split(split) {
@@ -90,8 +98,10 @@ pub fn load_split_with_variants(
         let mut per_frame: Vec<Vec<GrayImage>> = vec![Vec::new(); video.frames.len()];
         if rerender {
             for v in 0..variants {
-                let source =
-                    RenderedSimulation::new().with_adjustment(KinematicJitter::new(seed, v));
+                let source = RenderedSimulation::new().with_adjustment(KinematicJitter {
+                    variant: v,
+                    ..jitter
+                });
                 let mut masks = source.for_video(video)?;
                 let mut full = Vec::new();
                 masks.masks_into(0..video.frames.len(), &mut full)?;
