@@ -141,6 +141,15 @@ for mm in candidates:
         mc = c - iou(tern, s, "test-clean")
         print(f"| {mm} mm | {s} | {c:.2f} | {m:.2f} | {s10:.2f} | {mc:+.2f} | {m - t:+.2f} | {s10 - t:+.2f} | {s0 - s10:+.2f} |")
 print()
+for mm in candidates:
+    both10 = [s for s in seeds if all(checks("test", mm, s)[3:])]
+    margins = [s for s in seeds
+               if iou(dual(mm), s, "test-clean") - iou(tern, s, "test-clean") >= 2
+               and iou(dual(mm), s, "test-smoke") - iou(tern, s, "test-smoke") >= 5]
+    name = lambda ss: ", ".join(map(str, ss)) if ss else "none"
+    print(f"- {mm} mm on the test videos: both +10 mm checks hold in seeds {name(both10)}; clean margin ≥ +2 and"
+          f" smoke margin ≥ +5 together in seeds {name(margins)}.")
+print()
 print("TernausNet-11 on the test videos: " + "; ".join(
     f"seed {s} {iou(tern, s, 'test-clean'):.2f} clean, {iou(tern, s, 'test-smoke'):.2f} smoke" for s in seeds) + ".")
 EOF

@@ -10,10 +10,10 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 use kinseg::experiment::predict_at_ground_truth;
-use kinseg::{noise_simulation, perturbed_simulation};
+use kinseg::noise_simulation;
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, Split,
-    DEFAULT_ALPHA,
+    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, SimMaskSource,
+    Split, DEFAULT_ALPHA,
 };
 use kinseg_io::write_png;
 use kinseg_model::{load_checkpoint, ModelKind, Segmenter};
@@ -48,7 +48,7 @@ pub struct PredictArgs {
     /// Feed the network masks rendered again from each video's kinematics with this much added base (hand-eye)
     /// error, mm, instead of the recorded `simulation/` masks: `kinseg compare`'s kinematic-noise study, on any
     /// split (needs a network that reads masks, and videos with kinematics, rig and camera).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     base_error_mm: Option<f64>,
     /// Seed of the added error's directions (`kinseg compare` uses its data seed).
     #[arg(
@@ -95,10 +95,15 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                 meta.model
             );
         }
-        // Checked before any frame is read.
-        noise_simulation(mm, args.base_error_seed)
-            .with_context(|| format!("--base-error-mm {mm}"))?;
     }
+    // The noise study's masks instead of the recorded ones; the level is checked before any frame is read.
+    let rerendered = args
+        .base_error_mm
+        .map(|mm| {
+            noise_simulation(mm, args.base_error_seed)
+                .with_context(|| format!("--base-error-mm {mm}"))
+        })
+        .transpose()?;
     let opened = args.dataset.open(&args.data)?;
     if meta.model.needs_sim_mask() && args.base_error_mm.is_none() {
         opened.require_sim_masks(&[meta.model.as_str()])?;
@@ -146,28 +151,24 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         let dir = args.out.join(&video.name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        // The noise study's masks of the whole video (frame i = time step i), when asked for.
-        let perturbed = match args.base_error_mm {
-            Some(mm) => Some(
-                perturbed_simulation(video, mm, args.base_error_seed).with_context(|| {
-                    format!(
-                        "video {}: cannot render its masks with {mm} mm of base error",
-                        video.name
-                    )
-                })?,
-            ),
+        // This video's re-rendered masks (frame i = time step i), rendered as its frames are predicted.
+        let mut perturbed = match &rerendered {
+            Some(source) => Some(source.for_video(video).with_context(|| {
+                format!("video {}: cannot render its simulated masks", video.name)
+            })?),
             None => None,
         };
         if let Some(masks) = &perturbed {
-            if masks.len() != video.frames.len() {
+            if masks.num_frames() != video.frames.len() {
                 bail!(
                     "video {}: {} frames but {} time steps of kinematics",
                     video.name,
                     video.frames.len(),
-                    masks.len()
+                    masks.num_frames()
                 );
             }
         }
+        let mut one = Vec::with_capacity(1);
         for chunk in recs.chunks(args.batch) {
             let mut frames = Vec::with_capacity(chunk.len());
             let mut sims = Vec::with_capacity(chunk.len());
@@ -178,8 +179,9 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                     add_smoke(&mut frame, frame_seed(seed, &rec.name), args.alpha)?;
                 }
                 frames.push(frame);
-                if let Some(masks) = &perturbed {
-                    sims.push(masks[i].clone());
+                if let Some(masks) = perturbed.as_mut() {
+                    masks.masks_into(i..i + 1, &mut one)?;
+                    sims.append(&mut one);
                 } else if net.needs_sim_mask() {
                     let path = rec.simulation.as_ref().with_context(|| {
                         format!(

@@ -72,7 +72,12 @@ pub struct TrainArgs {
     recipe_without: Option<String>,
     /// The largest base translation (mm) of the kinematic jitter that renders the recipe's misaligned masks
     /// (default 6). An ablation: the README command uses the default.
-    #[arg(long, value_name = "MM", conflicts_with = "no_recipe")]
+    #[arg(
+        long,
+        value_name = "MM",
+        conflicts_with = "no_recipe",
+        allow_hyphen_values = true
+    )]
     jitter_mm: Option<f64>,
     /// No random flips.
     #[arg(long)]
