@@ -146,9 +146,9 @@ for mm in candidates:
     margins = [s for s in seeds
                if iou(dual(mm), s, "test-clean") - iou(tern, s, "test-clean") >= 2
                and iou(dual(mm), s, "test-smoke") - iou(tern, s, "test-smoke") >= 5]
-    name = lambda ss: ", ".join(map(str, ss)) if ss else "none"
-    print(f"- {mm} mm on the test videos: both +10 mm checks hold in seeds {name(both10)}; clean margin ≥ +2 and"
-          f" smoke margin ≥ +5 together in seeds {name(margins)}.")
+    name = lambda ss: ("seed " if len(ss) == 1 else "seeds ") + ", ".join(map(str, ss)) if ss else "no seed"
+    print(f"- {mm} mm on the test videos: both +10 mm checks hold in {name(both10)}; clean margin ≥ +2 and"
+          f" smoke margin ≥ +5 together in {name(margins)}.")
 print()
 print("TernausNet-11 on the test videos: " + "; ".join(
     f"seed {s} {iou(tern, s, 'test-clean'):.2f} clean, {iou(tern, s, 'test-smoke'):.2f} smoke" for s in seeds) + ".")
