@@ -69,22 +69,31 @@ fn train_predict_eval_and_refusals() {
     assert_eq!(meta["seed"], 3);
     assert!(meta["val_iou"].as_f64().unwrap() >= 0.0);
 
+    // `predict` of the test split into `out` with `extra` arguments: the files' bytes in name order.
+    let predict = |out: &Path, extra: &[&str]| {
+        let (b, d, o) = (s(&best), s(&data), s(out));
+        let mut a = vec![
+            "predict",
+            "--checkpoint",
+            &b,
+            "--data",
+            &d,
+            "--split",
+            "test",
+            "--out",
+            &o,
+        ];
+        a.extend_from_slice(extra);
+        let (code, _, err) = kinseg(&a);
+        assert_eq!(code, 0, "{extra:?}: {err}");
+        listing(out)
+            .into_iter()
+            .map(|(f, _)| std::fs::read(f).unwrap())
+            .collect::<Vec<_>>()
+    };
     let pred = dir.path().join("pred");
     let gt = dir.path().join("gt");
-    let (code, _, err) = kinseg(&[
-        "predict",
-        "--checkpoint",
-        &s(&best),
-        "--data",
-        &s(&data),
-        "--split",
-        "test",
-        "--out",
-        &s(&pred),
-        "--gt-out",
-        &s(&gt),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let recorded = predict(&pred, &["--gt-out", &s(&gt)]);
     let files = listing(&pred);
     assert_eq!(files.len(), 4, "{files:?}");
     for (f, _) in &files {
@@ -97,34 +106,14 @@ fn train_predict_eval_and_refusals() {
 
     // Masks rendered again with 0 mm of base error are synth's own masks, so the predictions are the same bytes;
     // 10 mm moves the masks, and the dual network's direct mask path moves its output with them.
-    let predict_with_error = |mm: &str, out: &Path| {
-        let (code, _, err) = kinseg(&[
-            "predict",
-            "--checkpoint",
-            &s(&best),
-            "--data",
-            &s(&data),
-            "--split",
-            "test",
-            "--base-error-mm",
-            mm,
-            "--base-error-seed",
-            "0",
-            "--out",
-            &s(out),
-        ]);
-        assert_eq!(code, 0, "{mm} mm: {err}");
-        listing(out)
-            .into_iter()
-            .map(|(f, _)| std::fs::read(f).unwrap())
-            .collect::<Vec<_>>()
+    let with_error = |mm: &str, out: &str| {
+        predict(
+            &dir.path().join(out),
+            &["--base-error-mm", mm, "--base-error-seed", "0"],
+        )
     };
-    let recorded: Vec<_> = files
-        .iter()
-        .map(|(f, _)| std::fs::read(f).unwrap())
-        .collect();
-    assert!(recorded == predict_with_error("0", &dir.path().join("pred0")));
-    assert!(recorded != predict_with_error("10", &dir.path().join("pred10")));
+    assert!(recorded == with_error("0", "pred0"));
+    assert!(recorded != with_error("10", "pred10"));
 
     // Refusals: nothing under pred/ or run/ changes.
     let before = (listing(&pred), listing(&run));
