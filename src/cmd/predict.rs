@@ -12,8 +12,8 @@ use clap::Args;
 use kinseg::experiment::predict_at_ground_truth;
 use kinseg::noise_simulation;
 use kinseg_data::{
-    add_smoke, frame_seed, load_ground_truth, read_gray, read_rgb, FrameRecord, SimMaskSource,
-    Split, DEFAULT_ALPHA,
+    add_smoke, frame_seed, load_ground_truth, read_rgb, FrameRecord, SimMaskSource,
+    SimulationFiles, Split, DEFAULT_ALPHA,
 };
 use kinseg_io::write_png;
 use kinseg_model::{load_checkpoint, ModelKind, Segmenter};
@@ -96,14 +96,16 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
             );
         }
     }
-    // The noise study's masks instead of the recorded ones; the level is checked before any frame is read.
-    let rerendered = args
-        .base_error_mm
-        .map(|mm| {
+    // Where the network's masks come from: the recorded files, or the noise study's re-rendered masks (the level
+    // checked before any frame is read); none for an image-only network.
+    let sim_source: Option<Box<dyn SimMaskSource>> = match args.base_error_mm {
+        _ if !meta.model.needs_sim_mask() => None,
+        None => Some(Box::new(SimulationFiles)),
+        Some(mm) => Some(Box::new(
             noise_simulation(mm, args.base_error_seed)
-                .with_context(|| format!("--base-error-mm {mm}"))
-        })
-        .transpose()?;
+                .with_context(|| format!("--base-error-mm {mm}"))?,
+        )),
+    };
     let opened = args.dataset.open(&args.data)?;
     if meta.model.needs_sim_mask() && args.base_error_mm.is_none() {
         opened.require_sim_masks(&[meta.model.as_str()])?;
@@ -151,23 +153,13 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         let dir = args.out.join(&video.name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        // This video's re-rendered masks (frame i = time step i), rendered as its frames are predicted.
-        let mut perturbed = match &rerendered {
+        // This video's masks (frame i = time step i), read or rendered as its frames are predicted.
+        let mut masks = match &sim_source {
             Some(source) => Some(source.for_video(video).with_context(|| {
-                format!("video {}: cannot render its simulated masks", video.name)
+                format!("video {}: cannot get its simulated masks", video.name)
             })?),
             None => None,
         };
-        if let Some(masks) = &perturbed {
-            if masks.num_frames() != video.frames.len() {
-                bail!(
-                    "video {}: {} frames but {} time steps of kinematics",
-                    video.name,
-                    video.frames.len(),
-                    masks.num_frames()
-                );
-            }
-        }
         let mut one = Vec::with_capacity(1);
         for chunk in recs.chunks(args.batch) {
             let mut frames = Vec::with_capacity(chunk.len());
@@ -179,17 +171,9 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
                     add_smoke(&mut frame, frame_seed(seed, &rec.name), args.alpha)?;
                 }
                 frames.push(frame);
-                if let Some(masks) = perturbed.as_mut() {
+                if let Some(masks) = masks.as_mut() {
                     masks.masks_into(i..i + 1, &mut one)?;
                     sims.append(&mut one);
-                } else if net.needs_sim_mask() {
-                    let path = rec.simulation.as_ref().with_context(|| {
-                        format!(
-                            "frame {} of {} has no simulated mask, which {} needs",
-                            rec.name, video.name, meta.model
-                        )
-                    })?;
-                    sims.push(read_gray(path)?);
                 }
                 // A recording's dataset has no ground truth yet: its maps are at the frames' resolution (the
                 // ground truth's whenever there is one: a dataset checks that they agree).
