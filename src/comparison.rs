@@ -148,6 +148,9 @@ pub struct CompareSettings {
     /// from perturbed kinematics ([`MASK_VARIANTS`] per frame), dilated, eroded or dropped; model selection on
     /// clean and corrupted validation frames); `false`: flips only, as the paper.
     pub recipe: bool,
+    /// The largest base translation (mm) of the kinematic jitter that renders the recipe's misaligned masks
+    /// ([`KinematicJitter::DEFAULT_MAX_MM`] in every preset); unused without the recipe.
+    pub jitter_max_mm: f64,
 }
 
 /// Masks rendered again from perturbed kinematics per training and validation frame, with the recipe.
@@ -169,6 +172,7 @@ pub const QUICK: CompareSettings = CompareSettings {
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
     recipe: true,
+    jitter_max_mm: KinematicJitter::DEFAULT_MAX_MM,
 };
 
 /// CPU scale: what the README's main command runs on a 2-core machine within 20 minutes: the paper's 14
@@ -190,6 +194,7 @@ pub const CPU: CompareSettings = CompareSettings {
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
     recipe: true,
+    jitter_max_mm: KinematicJitter::DEFAULT_MAX_MM,
 };
 
 /// The paper's scale (for GPU users): 14 videos × 300 frames, width 1.0, 256×320, 50 epochs.
@@ -208,6 +213,7 @@ pub const PAPER: CompareSettings = CompareSettings {
     smoke_alpha: DEFAULT_ALPHA,
     threshold: 0.3,
     recipe: true,
+    jitter_max_mm: KinematicJitter::DEFAULT_MAX_MM,
 };
 
 impl Default for CompareSettings {
@@ -522,7 +528,10 @@ impl Comparison {
             let (h, w) = (s.height_px as u32, s.width_px as u32);
             let need_sim = nets.iter().any(|k| k.needs_sim_mask());
             let variants = if s.recipe { MASK_VARIANTS } else { 0 };
-            let jitter = KinematicJitter::new(s.train_seed, 0);
+            let jitter = KinematicJitter {
+                max_mm: s.jitter_max_mm,
+                ..KinematicJitter::new(s.train_seed, 0)
+            };
             let split = |sp| load_split_with_variants(ds, sp, h, w, need_sim, variants, jitter);
             let train = split(Split::Train)?;
             let val = split(Split::Val)?;

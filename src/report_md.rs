@@ -61,7 +61,11 @@ pub fn markdown(
         s.max_minutes.map(|m| format!(", at most {m} min per network")).unwrap_or_default(),
         s.seed,
         s.train_seed,
-        if s.recipe { "on (corrupted frames, masks from perturbed kinematics, dilated, eroded or dropped; selection on clean + corrupted validation)" } else { "off (flips only)" },
+        if s.recipe {
+            format!("on (corrupted frames, masks from kinematics perturbed by up to {} mm, dilated, eroded or dropped; selection on clean + corrupted validation)", s.jitter_max_mm)
+        } else {
+            "off (flips only)".to_string()
+        },
         s.smoke_alpha,
         s.threshold
     );
@@ -258,7 +262,7 @@ mod tests {
             - dataset: `/data/set`\n\
             - settings: preset quick, 4 videos × 6 frames, network width 0.125, input 128×160, 2 epochs, batch 2, \
             seed 5 (data, smoke, noise directions), training seed 0, training recipe on (corrupted frames, masks \
-            from perturbed kinematics, dilated, eroded or dropped; selection on clean + corrupted validation), \
+            from kinematics perturbed by up to 6 mm, dilated, eroded or dropped; selection on clean + corrupted validation), \
             smoke α 0.5, threshold 0.3\n\
             - protocol: every method is scored on each video's crop (none for synthetic frames) through the \
             networks' path (resized to 128×160 and back, 8 bits, the threshold): sim-only too; the oracle is the \

@@ -6,6 +6,7 @@
 use crate::common::{kinseg, predict_and_eval, s};
 use kinseg_data::{read_gray, Dataset, Split};
 use serde_json::Value;
+use std::path::Path;
 
 fn overall_median(tables: &Value, metric: &str, section: &str, method: &str) -> f64 {
     let table = tables
@@ -90,6 +91,7 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(j["settings"]["width"], 0.125);
     assert_eq!(j["settings"]["height_px"], 128);
     assert_eq!(j["settings"]["width_px"], 160);
+    assert_eq!(j["settings"]["jitter_max_mm"], 6.0);
     for m in ["ternausnet11", "rasnet", "dual-vgg"] {
         assert_eq!(j["training"][m]["epochs_done"], 2, "{m}");
         let v = j["training"][m]["best_val_iou"].as_f64().unwrap();
@@ -279,6 +281,59 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         "ternausnet11 trained alone differs from compare's"
     );
 
+    // `--jitter-mm` reaches compare's training as `kinseg train --jitter-mm` (the same bytes), and a wider range
+    // than the default renders other training masks (other weights).
+    let jittered = dir.path().join("jitter10");
+    let (code, _, stderr) = kinseg(&[
+        "compare",
+        "--data",
+        &s(&out.join("data")),
+        "--quick",
+        "--seed",
+        "5",
+        "--models",
+        "dual-vgg",
+        "--jitter-mm",
+        "10",
+        "--out",
+        &s(&jittered),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let md = std::fs::read_to_string(jittered.join("report.md")).unwrap();
+    assert!(md.contains("perturbed by up to 10 mm"), "{md}");
+    let alone = dir.path().join("dual_vgg_alone");
+    let (code, _, stderr) = kinseg(&[
+        "train",
+        "--data",
+        &s(&out.join("data")),
+        "--model",
+        "dual-vgg",
+        "--width",
+        "0.125",
+        "--size",
+        "128x160",
+        "--epochs",
+        "2",
+        "--batch",
+        "2",
+        "--seed",
+        "5",
+        "--jitter-mm",
+        "10",
+        "--out",
+        &s(&alone),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let weights = |p: &Path| std::fs::read(p.join("best.safetensors")).unwrap();
+    assert!(
+        weights(&alone) == weights(&jittered.join("models/dual-vgg")),
+        "dual-vgg trained alone with --jitter-mm 10 differs from compare's"
+    );
+    assert!(
+        weights(&alone) != weights(&out.join("models/dual-vgg")),
+        "--jitter-mm 10 trained the same weights as the default 6 mm"
+    );
+
     // Predict in two shards (as a Slurm array would): the union is the single run, byte for byte.
     let sharded = dir.path().join("pred_sharded");
     for i in ["0", "1"] {
@@ -370,6 +425,26 @@ fn compare_rejects_bad_options_with_one_clear_message() {
         (
             vec!["compare", "--synth", "--quick", "--paper", "--out", &out],
             "--paper",
+        ),
+        (
+            vec!["compare", "--synth", "--jitter-mm", "-1", "--out", &out],
+            "--jitter-mm -1: expected a non-negative",
+        ),
+        (
+            vec!["compare", "--synth", "--jitter-mm", "NaN", "--out", &out],
+            "--jitter-mm NaN: expected",
+        ),
+        (
+            vec![
+                "compare",
+                "--synth",
+                "--jitter-mm",
+                "8",
+                "--no-recipe",
+                "--out",
+                &out,
+            ],
+            "--no-recipe",
         ),
         (
             vec!["compare", "--data", "/nonexistent/kinseg", "--out", &out],
