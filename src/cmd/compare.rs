@@ -26,6 +26,7 @@ use kinseg::verdict::VerdictSpec;
 use kinseg_data::{split_counts, DEFAULT_ALPHA};
 
 use super::dataset_args::DatasetArgs;
+use super::jitter_args::JitterArgs;
 use super::progress::{progress_bar, TrainProgress};
 use super::train::parse_hw;
 
@@ -84,15 +85,8 @@ pub struct CompareArgs {
     /// dropped; model selection on clean and corrupted validation frames): flips only, as the paper.
     #[arg(long)]
     no_recipe: bool,
-    /// The largest base translation (mm) of the kinematic jitter that renders the recipe's misaligned masks
-    /// (default 6, as `kinseg train --jitter-mm`). An ablation: the README command uses the default.
-    #[arg(
-        long,
-        value_name = "MM",
-        conflicts_with = "no_recipe",
-        allow_hyphen_values = true
-    )]
-    jitter_mm: Option<f64>,
+    #[command(flatten)]
+    jitter: JitterArgs,
     /// The kinematic-noise study: added base error levels in mm, comma-separated (e.g. 0,2,5,10).
     #[arg(long)]
     kinematic_noise: Option<String>,
@@ -203,15 +197,9 @@ fn settings(args: &CompareArgs) -> anyhow::Result<CompareSettings> {
         train_seed: args.seed,
         smoke_alpha: args.alpha,
         recipe: p.recipe && !args.no_recipe,
-        jitter_max_mm: args.jitter_mm.unwrap_or(p.jitter_max_mm),
+        jitter_max_mm: args.jitter.max_mm()?,
         ..*p
     };
-    if !(s.jitter_max_mm.is_finite() && s.jitter_max_mm >= 0.0) {
-        bail!(
-            "--jitter-mm {}: expected a non-negative, finite translation in mm",
-            s.jitter_max_mm
-        );
-    }
     if s.epochs == 0 {
         bail!("--epochs 0: expected at least 1");
     }

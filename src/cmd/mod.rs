@@ -9,6 +9,7 @@ pub mod eval;
 pub mod fk;
 pub mod groundtruth;
 pub mod ingest;
+pub mod jitter_args;
 pub mod predict;
 pub mod progress;
 pub mod render;

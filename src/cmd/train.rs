@@ -10,6 +10,7 @@ use kinseg_data::{KinematicJitter, Split};
 use kinseg_model::{load_split_with_variants, LossKind, ModelKind, TrainConfig};
 
 use super::dataset_args::DatasetArgs;
+use super::jitter_args::JitterArgs;
 use super::progress::TrainProgress;
 
 /// Arguments of `kinseg train`.
@@ -70,15 +71,8 @@ pub struct TrainArgs {
     /// corrupted the same way.
     #[arg(long, value_name = "LIST", conflicts_with = "no_recipe")]
     recipe_without: Option<String>,
-    /// The largest base translation (mm) of the kinematic jitter that renders the recipe's misaligned masks
-    /// (default 6). An ablation: the README command uses the default.
-    #[arg(
-        long,
-        value_name = "MM",
-        conflicts_with = "no_recipe",
-        allow_hyphen_values = true
-    )]
-    jitter_mm: Option<f64>,
+    #[command(flatten)]
+    jitter: JitterArgs,
     /// No random flips.
     #[arg(long)]
     no_flips: bool,
@@ -130,10 +124,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             bail!("--max-minutes {m}: expected a non-negative, finite number of minutes");
         }
     }
-    let jitter_mm = args.jitter_mm.unwrap_or(KinematicJitter::DEFAULT_MAX_MM);
-    if !(jitter_mm.is_finite() && jitter_mm >= 0.0) {
-        bail!("--jitter-mm {jitter_mm}: expected a non-negative, finite translation in mm");
-    }
+    let jitter_mm = args.jitter.max_mm()?;
     let cfg = TrainConfig {
         model,
         width: args.width,

@@ -252,32 +252,27 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
         "{stdout}"
     );
 
-    // `kinseg train` with the quick preset's settings (and the training seed, which is --seed here) reproduces compare's image-only network byte for byte:
-    // the recipe draws the same for it whether or not a network that reads masks trains beside it.
-    let alone = dir.path().join("ternausnet11_alone");
-    let (code, _, stderr) = kinseg(&[
-        "train",
-        "--data",
-        &s(&out.join("data")),
-        "--model",
-        "ternausnet11",
-        "--width",
-        "0.125",
-        "--size",
-        "128x160",
-        "--epochs",
-        "2",
-        "--batch",
-        "2",
-        "--seed",
-        "5",
-        "--out",
-        &s(&alone),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    // `kinseg train` of `model` with the quick preset's settings (and the training seed, which is --seed here)
+    // and `extra` arguments, into `name`: its best checkpoint's bytes.
+    let train_alone = |model: &str, extra: &[&str], name: &str| {
+        let run = dir.path().join(name);
+        let data = s(&out.join("data"));
+        let run_s = s(&run);
+        let mut args = vec![
+            "train", "--data", &data, "--model", model, "--width", "0.125", "--size", "128x160",
+            "--epochs", "2", "--batch", "2", "--seed", "5", "--out", &run_s,
+        ];
+        args.extend_from_slice(extra);
+        let (code, _, stderr) = kinseg(&args);
+        assert_eq!(code, 0, "{stderr}");
+        std::fs::read(run.join("best.safetensors")).unwrap()
+    };
+    let weights = |p: &Path| std::fs::read(p.join("best.safetensors")).unwrap();
+    // It reproduces compare's image-only network byte for byte: the recipe draws the same for it whether or not a
+    // network that reads masks trains beside it.
     assert!(
-        std::fs::read(alone.join("best.safetensors")).unwrap()
-            == std::fs::read(out.join("models/ternausnet11/best.safetensors")).unwrap(),
+        train_alone("ternausnet11", &[], "ternausnet11_alone")
+            == weights(&out.join("models/ternausnet11")),
         "ternausnet11 trained alone differs from compare's"
     );
 
@@ -301,36 +296,13 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     assert_eq!(code, 0, "{stderr}");
     let md = std::fs::read_to_string(jittered.join("report.md")).unwrap();
     assert!(md.contains("perturbed by up to 10 mm"), "{md}");
-    let alone = dir.path().join("dual_vgg_alone");
-    let (code, _, stderr) = kinseg(&[
-        "train",
-        "--data",
-        &s(&out.join("data")),
-        "--model",
-        "dual-vgg",
-        "--width",
-        "0.125",
-        "--size",
-        "128x160",
-        "--epochs",
-        "2",
-        "--batch",
-        "2",
-        "--seed",
-        "5",
-        "--jitter-mm",
-        "10",
-        "--out",
-        &s(&alone),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let weights = |p: &Path| std::fs::read(p.join("best.safetensors")).unwrap();
+    let alone = train_alone("dual-vgg", &["--jitter-mm", "10"], "dual_vgg_alone");
     assert!(
-        weights(&alone) == weights(&jittered.join("models/dual-vgg")),
+        alone == weights(&jittered.join("models/dual-vgg")),
         "dual-vgg trained alone with --jitter-mm 10 differs from compare's"
     );
     assert!(
-        weights(&alone) != weights(&out.join("models/dual-vgg")),
+        alone != weights(&out.join("models/dual-vgg")),
         "--jitter-mm 10 trained the same weights as the default 6 mm"
     );
 
