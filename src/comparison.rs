@@ -156,6 +156,19 @@ pub struct CompareSettings {
 /// Masks rendered again from perturbed kinematics per training and validation frame, with the recipe.
 pub const MASK_VARIANTS: u32 = 4;
 
+/// The misaligned masks the recipe renders for training seed `seed` with a base translation of up to `max_mm`:
+/// how many per frame ([`MASK_VARIANTS`], none without the recipe) and the jitter whose draws they are (the
+/// arguments of [`kinseg_model::load_split_with_variants`]). `compare` and `kinseg train` both draw through it,
+/// so a network trains to the same weights in either.
+pub fn recipe_mask_draws(recipe: bool, seed: u64, max_mm: f64) -> (u32, KinematicJitter) {
+    let variants = if recipe { MASK_VARIANTS } else { 0 };
+    let jitter = KinematicJitter {
+        max_mm,
+        ..KinematicJitter::new(seed, 0)
+    };
+    (variants, jitter)
+}
+
 /// A tiny preset for tests: 4 videos × 6 frames, width 0.125, 128×160, 2 epochs.
 pub const QUICK: CompareSettings = CompareSettings {
     preset: "quick",
@@ -527,11 +540,7 @@ impl Comparison {
             let t = Instant::now();
             let (h, w) = (s.height_px as u32, s.width_px as u32);
             let need_sim = nets.iter().any(|k| k.needs_sim_mask());
-            let variants = if s.recipe { MASK_VARIANTS } else { 0 };
-            let jitter = KinematicJitter {
-                max_mm: s.jitter_max_mm,
-                ..KinematicJitter::new(s.train_seed, 0)
-            };
+            let (variants, jitter) = recipe_mask_draws(s.recipe, s.train_seed, s.jitter_max_mm);
             let split = |sp| load_split_with_variants(ds, sp, h, w, need_sim, variants, jitter);
             let train = split(Split::Train)?;
             let val = split(Split::Val)?;

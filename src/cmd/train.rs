@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use kinseg_data::{KinematicJitter, Split};
+use kinseg_data::Split;
 use kinseg_model::{load_split_with_variants, LossKind, ModelKind, TrainConfig};
 
 use super::dataset_args::DatasetArgs;
@@ -157,15 +157,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     opened.require_ground_truth("training")?;
     let ds = opened.dataset;
     let need_sim = model.needs_sim_mask();
-    let variants = if args.no_recipe {
-        0
-    } else {
-        kinseg::comparison::MASK_VARIANTS
-    };
-    let jitter = KinematicJitter {
-        max_mm: jitter_mm,
-        ..KinematicJitter::new(args.seed, 0)
-    };
+    let (variants, jitter) =
+        kinseg::comparison::recipe_mask_draws(cfg.recipe.is_some(), args.seed, jitter_mm);
     let (h32, w32) = (h as u32, w as u32);
     let train = load_split_with_variants(&ds, Split::Train, h32, w32, need_sim, variants, jitter)?;
     let val = load_split_with_variants(&ds, Split::Val, h32, w32, need_sim, variants, jitter)?;
