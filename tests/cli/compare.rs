@@ -337,6 +337,28 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     let (code, _, stderr) = kinseg(&["compare", "--synth", "--quick", "--out", &s(&out)]);
     assert_eq!(code, 2);
     assert!(stderr.contains("--resume"), "{stderr}");
+    // Resumed with another range of mask jitter, its networks would continue on other training masks: refused
+    // before any epoch, naming the network and the checkpoint, and the report stays as it was.
+    let report = std::fs::read(out.join("report.md")).unwrap();
+    let (code, _, stderr) = kinseg(&[
+        "compare",
+        "--synth",
+        "--quick",
+        "--seed",
+        "5",
+        "--jitter-mm",
+        "10",
+        "--out",
+        &s(&out),
+        "--resume",
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("last.safetensors")
+            && stderr.contains("other training or validation samples"),
+        "{stderr}"
+    );
+    assert!(std::fs::read(out.join("report.md")).unwrap() == report);
 }
 
 #[test]

@@ -150,6 +150,51 @@ fn train_predict_eval_and_refusals() {
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("not ternausnet11"), "{err}");
+    // Resuming the run with anything that changes its training stream is refused, naming what differs and
+    // leaving its `last` checkpoint as it was: the seed, the batch, the recipe, the range of the recipe's mask
+    // jitter (which changes its misaligned masks) and the data (another data seed, same names and sizes).
+    let other_data = dir.path().join("other_data");
+    synth_dataset(&other_data, 3, 4, "160x128", 2);
+    let last = std::fs::read(run.join("last.safetensors")).unwrap();
+    for (data_dir, extra, expected) in [
+        (
+            &data,
+            &["--seed", "4", "--batch", "2"][..],
+            "seed 3, this run asks for seed 4",
+        ),
+        (
+            &data,
+            &["--seed", "3", "--batch", "3"][..],
+            "batch size 2, this run asks for batch size 3",
+        ),
+        (
+            &data,
+            &["--seed", "3", "--batch", "2", "--no-recipe"][..],
+            "this run asks for recipe none",
+        ),
+        (
+            &data,
+            &["--seed", "3", "--batch", "2", "--jitter-mm", "7"][..],
+            "other training or validation samples",
+        ),
+        (
+            &other_data,
+            &["--seed", "3", "--batch", "2"][..],
+            "other training or validation samples",
+        ),
+    ] {
+        let (d, out) = (s(data_dir), s(&run));
+        let mut a = vec![
+            "train", "--data", &d, "--model", "dual", "--width", "0.125", "--size", "64x96",
+            "--epochs", "2", "--out", &out, "--resume",
+        ];
+        a.extend_from_slice(extra);
+        let (code, _, err) = kinseg(&a);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains("last.safetensors"), "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert!(std::fs::read(run.join("last.safetensors")).unwrap() == last);
+    }
     let cut_dir = dir.path().join("cut");
     std::fs::create_dir_all(&cut_dir).unwrap();
     let bytes = std::fs::read(&best).unwrap();

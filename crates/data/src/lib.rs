@@ -6,6 +6,7 @@
 pub mod augment;
 pub mod endovis;
 pub mod error;
+pub mod hash;
 pub mod ingest;
 pub mod manifest;
 pub mod preprocess;

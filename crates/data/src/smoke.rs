@@ -169,12 +169,7 @@ pub fn blend_smoke(frame: &mut RgbImage, s: &[f32], alpha: f64) -> Result<(), Da
 /// A per-frame seed from a run seed and the frame's name (FNV-1a of the name, mixed by SplitMix64): the same
 /// frame gets the same smoke whatever order, shard or subset it is processed in.
 pub fn frame_seed(seed: u64, name: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in name.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    splitmix64(seed ^ h)
+    splitmix64(seed ^ crate::hash::fnv1a(crate::hash::FNV_OFFSET, name.as_bytes()))
 }
 
 /// SplitMix64's output step: a well-mixed 64-bit value from any input (the crate's one seed mixer).

@@ -55,6 +55,28 @@ pub struct CheckpointMeta {
     pub seed: u64,
     /// Loss trained with.
     pub loss: LossKind,
+    /// The rest of what the run trained with ([`RunRecord`]; absent in checkpoints written before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunRecord>,
+}
+
+/// What a training run trained with beyond the network, its seed and its loss: what a resumed run must share
+/// with it to continue the same run rather than start a different one on the same weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Batch size.
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Random flips.
+    pub flips: bool,
+    /// Threshold of the validation IoU.
+    pub threshold: f64,
+    /// The training recipe (`None`: flips only).
+    pub recipe: Option<kinseg_data::Recipe>,
+    /// The training and validation samples' fingerprint ([`crate::train::samples_fingerprint`], 16 hex digits):
+    /// the same dataset, input size, simulated masks and recipe masks give the same fingerprint.
+    pub data: String,
 }
 
 /// The sidecar path of a weights file: same name, extension `json`.
@@ -195,6 +217,8 @@ struct StoredMeta {
     best_val_iou: f64,
     seed: u64,
     loss: LossKind,
+    #[serde(default)]
+    run: Option<RunRecord>,
 }
 
 fn parse_meta(
@@ -233,6 +257,7 @@ fn parse_meta(
         best_val_iou: stored.best_val_iou,
         seed: stored.seed,
         loss: stored.loss,
+        run: stored.run,
     })
 }
 

@@ -42,7 +42,7 @@ pub mod train;
 
 pub use arch::{Architecture, EncoderArch, NetModule};
 pub use checkpoint::{
-    load_checkpoint, load_checkpoint_as, read_meta, save_checkpoint, CheckpointMeta,
+    load_checkpoint, load_checkpoint_as, read_meta, save_checkpoint, CheckpointMeta, RunRecord,
 };
 pub use dual::{DualConfig, DUAL};
 pub use error::{ModelError, Result};

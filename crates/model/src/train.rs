@@ -26,7 +26,7 @@ use rayon::prelude::*;
 
 use crate::checkpoint::{
     load_checkpoint_with_state, read_meta, save_checkpoint, save_checkpoint_with, CheckpointMeta,
-    CHECKPOINT_FORMAT,
+    RunRecord, CHECKPOINT_FORMAT,
 };
 use crate::error::{ModelError, Result};
 use crate::layers::Width;
@@ -321,6 +321,10 @@ pub fn train_with(
         )));
     }
     check_memory(cfg)?;
+    let run = run_record(
+        cfg,
+        samples_fingerprint(train, val, cfg.model.needs_sim_mask()),
+    );
     let mut resumed_state = None;
     let (net, start_epoch, mut best_iou) = if resume {
         let path = last_path(out_dir);
@@ -338,6 +342,14 @@ pub fn train_with(
             return Err(ModelError::Checkpoint {
                 path,
                 reason: format!("is a {} checkpoint, not {}", meta.model, cfg.model),
+            });
+        }
+        if let Some(differs) = resume_mismatch(&meta, cfg, &run) {
+            return Err(ModelError::Checkpoint {
+                path,
+                reason: format!(
+                    "was trained with {differs}; a resumed run continues the same run (train in another folder to start a new one)"
+                ),
             });
         }
         let (net, meta, state) = load_checkpoint_with_state(&path, meta)?;
@@ -501,6 +513,7 @@ pub fn train_with(
             best_val_iou: best_iou,
             seed: cfg.seed,
             loss: cfg.loss,
+            run: Some(run.clone()),
         };
         if improved {
             save_checkpoint(&net, &meta, &best_path(out_dir))?;
@@ -531,6 +544,96 @@ pub fn train_with(
         best: best_path(out_dir),
         stopped_by_time,
     })
+}
+
+/// A fingerprint of what a run trains and validates on (FNV-1a, [`kinseg_data::hash`]): every sample's size,
+/// frame, ground truth, simulated mask and the recipe's misaligned masks, training samples then validation
+/// samples, in order. Another dataset, input size, data seed or mask jitter gives another value. Without
+/// `reads_masks` (an image-only network) the masks' pixels are left out and only whether each sample has them
+/// counts (the recipe's random draws depend on that alone), so that such a network's fingerprint is that of the
+/// data it learns from.
+pub fn samples_fingerprint(train: &[Sample], val: &[Sample], reads_masks: bool) -> u64 {
+    use kinseg_data::hash::{fnv1a, FNV_OFFSET};
+    let mut h = FNV_OFFSET;
+    for (tag, set) in [(b"train", train), (b"valid", val)] {
+        h = fnv1a(h, tag);
+        h = fnv1a(h, &(set.len() as u64).to_le_bytes());
+        for s in set {
+            let (w, ht) = s.frame.dimensions();
+            h = fnv1a(
+                h,
+                &[u64::from(w), u64::from(ht)].map(u64::to_le_bytes).concat(),
+            );
+            h = fnv1a(h, s.frame.as_raw());
+            h = fnv1a(h, s.mask.as_raw());
+            h = fnv1a(h, &[u8::from(s.sim.is_some())]);
+            h = fnv1a(h, &(s.sim_variants.len() as u64).to_le_bytes());
+            if reads_masks {
+                for m in s.sim.iter().chain(&s.sim_variants) {
+                    h = fnv1a(h, m.as_raw());
+                }
+            }
+        }
+    }
+    h
+}
+
+/// The [`RunRecord`] of a run of `cfg` on samples of fingerprint `data` ([`samples_fingerprint`]).
+fn run_record(cfg: &TrainConfig, data: u64) -> RunRecord {
+    RunRecord {
+        batch: cfg.batch,
+        lr: cfg.lr,
+        flips: cfg.flips,
+        threshold: cfg.threshold,
+        recipe: cfg.recipe,
+        data: format!("{data:016x}"),
+    }
+}
+
+/// What differs between the run that wrote `meta` and the run `cfg` and `run` describe ("seed 0, this run
+/// asks for seed 1"), or `None` when the second may continue the first. A run may ask for more epochs or
+/// another time limit. Checkpoints written before [`RunRecord`] was kept are checked on their seed and loss.
+fn resume_mismatch(meta: &CheckpointMeta, cfg: &TrainConfig, run: &RunRecord) -> Option<String> {
+    let differs = |what: &str, was: String, now: String| {
+        Some(format!("{what} {was}, this run asks for {what} {now}"))
+    };
+    if meta.seed != cfg.seed {
+        return differs("seed", meta.seed.to_string(), cfg.seed.to_string());
+    }
+    if meta.loss != cfg.loss {
+        return differs(
+            "loss",
+            format!("{:?}", meta.loss),
+            format!("{:?}", cfg.loss),
+        );
+    }
+    let was = meta.run.as_ref()?;
+    let recipe = |r: &Option<kinseg_data::Recipe>| match r {
+        Some(r) => format!("{r:?}"),
+        None => "none".to_string(),
+    };
+    if was.batch != run.batch {
+        differs("batch size", was.batch.to_string(), run.batch.to_string())
+    } else if was.lr != run.lr {
+        differs("learning rate", was.lr.to_string(), run.lr.to_string())
+    } else if was.flips != run.flips {
+        differs("flips", was.flips.to_string(), run.flips.to_string())
+    } else if was.threshold != run.threshold {
+        differs(
+            "threshold",
+            was.threshold.to_string(),
+            run.threshold.to_string(),
+        )
+    } else if was.recipe != run.recipe {
+        differs("recipe", recipe(&was.recipe), recipe(&run.recipe))
+    } else if was.data != run.data {
+        Some(format!(
+            "other training or validation samples (fingerprint {}, this run's {}): another dataset, input size, data seed or mask jitter",
+            was.data, run.data
+        ))
+    } else {
+        None
+    }
 }
 
 /// Mean per-frame IoU of `net` (eval mode) on `samples`, probabilities quantised to 8 bits as in the PNGs
@@ -703,4 +806,95 @@ pub fn check_memory(cfg: &TrainConfig) -> Result<()> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(v: u8) -> Sample {
+        Sample {
+            frame: RgbImage::from_pixel(4, 2, image::Rgb([v, 1, 2])),
+            mask: GrayImage::new(4, 2),
+            sim: Some(GrayImage::new(4, 2)),
+            sim_variants: vec![GrayImage::new(4, 2)],
+        }
+    }
+
+    #[test]
+    fn the_fingerprint_sees_every_pixel_and_the_split() {
+        use std::slice::from_ref as one;
+        let (a, b) = (sample(0), sample(9));
+        let fp = |t: &Sample| samples_fingerprint(one(t), one(&b), true);
+        let base = fp(&a);
+        assert_eq!(base, fp(&a));
+        // The same samples in the other split, or in another order.
+        assert_ne!(base, samples_fingerprint(one(&b), one(&a), true));
+        assert_ne!(
+            base,
+            samples_fingerprint(&[a.clone(), b.clone()], &[], true)
+        );
+        // One pixel of the ground truth, of the simulated mask, of a misaligned mask; a missing variant or mask.
+        let edits: [&dyn Fn(&mut Sample); 5] = [
+            &|c| c.mask.put_pixel(3, 1, image::Luma([255])),
+            &|c| c.sim = Some(GrayImage::from_pixel(4, 2, image::Luma([255]))),
+            &|c| c.sim_variants[0].put_pixel(0, 0, image::Luma([255])),
+            &|c| c.sim_variants.clear(),
+            &|c| c.sim = None,
+        ];
+        for edit in edits {
+            let mut c = a.clone();
+            edit(&mut c);
+            assert_ne!(base, fp(&c));
+        }
+        // An image-only network does not read the masks' pixels, only whether they are there.
+        let image_only = |t: &Sample| samples_fingerprint(one(t), one(&b), false);
+        let mut c = a.clone();
+        c.sim_variants[0].put_pixel(0, 0, image::Luma([255]));
+        assert_eq!(image_only(&a), image_only(&c));
+        c.sim_variants.clear();
+        assert_ne!(image_only(&a), image_only(&c));
+        let mut c = a.clone();
+        c.frame.put_pixel(0, 0, image::Rgb([1, 1, 2]));
+        assert_ne!(image_only(&a), image_only(&c));
+    }
+
+    #[test]
+    fn checkpoints_without_a_run_record_are_checked_on_seed_and_loss() {
+        let cfg = TrainConfig {
+            seed: 3,
+            ..TrainConfig::default()
+        };
+        let run = run_record(&cfg, 0x0123_4567_89ab_cdef);
+        let mut meta = CheckpointMeta {
+            format: CHECKPOINT_FORMAT,
+            model: cfg.model,
+            width: cfg.width,
+            input_height: cfg.input_height,
+            input_width: cfg.input_width,
+            epoch: 0,
+            val_iou: 0.5,
+            best_val_iou: 0.5,
+            seed: 3,
+            loss: cfg.loss,
+            run: None,
+        };
+        assert_eq!(resume_mismatch(&meta, &cfg, &run), None);
+        meta.seed = 2;
+        assert_eq!(
+            resume_mismatch(&meta, &cfg, &run).as_deref(),
+            Some("seed 2, this run asks for seed 3")
+        );
+        meta.seed = 3;
+        meta.run = Some(RunRecord {
+            lr: 1e-4,
+            ..run.clone()
+        });
+        assert_eq!(
+            resume_mismatch(&meta, &cfg, &run).as_deref(),
+            Some("learning rate 0.0001, this run asks for learning rate 0.001")
+        );
+        meta.run = Some(run.clone());
+        assert_eq!(resume_mismatch(&meta, &cfg, &run), None);
+    }
 }

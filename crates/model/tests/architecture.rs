@@ -272,6 +272,7 @@ fn meta(kind: ModelKind, epoch: usize) -> CheckpointMeta {
         best_val_iou: 0.5,
         seed: 3,
         loss: LossKind::BceSoftIou,
+        run: None,
     }
 }
 

@@ -16,21 +16,11 @@
 //! say so; record its values only from code whose values hold on a recorded kind.
 
 use candle_core::{Device, Tensor};
+use kinseg_data::hash::{fnv1a as fnv, FNV_OFFSET};
 use kinseg_model::layers::Width;
 use kinseg_model::loss::{loss, LossKind};
 use kinseg_model::optim::{Adam, AdamParams};
 use kinseg_model::{ModelKind, Network};
-
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-const FNV_PRIME: u64 = 0x0100_0000_01b3;
-
-fn fnv(mut h: u64, bytes: &[u8]) -> u64 {
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(FNV_PRIME);
-    }
-    h
-}
 
 fn hash_tensor(h: u64, t: &Tensor) -> u64 {
     let v: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
@@ -122,6 +112,7 @@ fn hashes(kind: ModelKind) -> [u64; 5] {
         best_val_iou: 0.5,
         seed: 0,
         loss: LossKind::BceSoftIou,
+        run: None,
     };
     kinseg_model::save_checkpoint(&net, &meta, &path).unwrap();
     let (back, _) = kinseg_model::load_checkpoint(&path, Some(kind)).unwrap();
