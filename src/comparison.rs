@@ -474,6 +474,15 @@ impl Comparison {
                     s.frames
                 )));
             }
+            if ds.name != cfg.dataset_name() {
+                return Err(ComparisonError::Invalid(format!(
+                    "{}: holds the dataset {:?}, this run asks for {:?} (--seed {}); choose another --out",
+                    dir.display(),
+                    ds.name,
+                    cfg.dataset_name(),
+                    s.seed
+                )));
+            }
             progress.message(&format!(
                 "reusing the synthetic dataset in {}",
                 dir.display()

@@ -337,28 +337,30 @@ fn quick_compare_writes_every_report_file_and_agrees_with_predict_and_eval() {
     let (code, _, stderr) = kinseg(&["compare", "--synth", "--quick", "--out", &s(&out)]);
     assert_eq!(code, 2);
     assert!(stderr.contains("--resume"), "{stderr}");
-    // Resumed with another range of mask jitter, its networks would continue on other training masks: refused
-    // before any epoch, naming the network and the checkpoint, and the report stays as it was.
+    // A --resume on other terms is refused before any epoch, naming what differs, and the report stays as it
+    // was: another range of mask jitter (the dual network would continue on other training masks, so its
+    // checkpoint refuses) and another --seed (the synthetic dataset on disk is not the one the run asks for).
     let report = std::fs::read(out.join("report.md")).unwrap();
-    let (code, _, stderr) = kinseg(&[
-        "compare",
-        "--synth",
-        "--quick",
-        "--seed",
-        "5",
-        "--jitter-mm",
-        "10",
-        "--out",
-        &s(&out),
-        "--resume",
-    ]);
-    assert_ne!(code, 0);
-    assert!(
-        stderr.contains("last.safetensors")
-            && stderr.contains("other training or validation samples"),
-        "{stderr}"
-    );
-    assert!(std::fs::read(out.join("report.md")).unwrap() == report);
+    for (extra, expected) in [
+        (
+            &["--seed", "5", "--jitter-mm", "10"][..],
+            &["last.safetensors", "other training or validation samples"][..],
+        ),
+        (
+            &["--seed", "6"][..],
+            &["\"kinseg synthetic dVRK (seed 5)\", this run asks for \"kinseg synthetic dVRK (seed 6)\""][..],
+        ),
+    ] {
+        let o = s(&out);
+        let mut a = vec!["compare", "--synth", "--quick", "--out", &o, "--resume"];
+        a.extend_from_slice(extra);
+        let (code, _, stderr) = kinseg(&a);
+        assert_ne!(code, 0, "{extra:?}");
+        for e in expected {
+            assert!(stderr.contains(e), "{extra:?}: {stderr}");
+        }
+        assert!(std::fs::read(out.join("report.md")).unwrap() == report);
+    }
 }
 
 #[test]

@@ -127,6 +127,21 @@ fn synth_killed_mid_video_resumes_to_the_same_bytes() {
         "video01 was complete ({written} frames) when killed"
     );
 
+    // Resumed with another seed, the frames already there would be of another dataset: refused before anything
+    // is written, naming the setting.
+    let before = tree(&cut);
+    let mut other: Vec<&str> = c.iter().map(String::as_str).collect();
+    *other.last_mut().unwrap() = "5";
+    other.push("--skip-existing");
+    let (code, _, err) = kinseg(&other);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("synth_settings.toml")
+            && err.contains("`seed = 4` there, `seed = 5` for this job"),
+        "{err}"
+    );
+    assert!(tree(&cut) == before, "a refused resume changed files");
+
     let mut resume = c.clone();
     resume.push("--skip-existing".into());
     let (code, _, err) = kinseg(&resume.iter().map(String::as_str).collect::<Vec<_>>());

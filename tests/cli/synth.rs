@@ -121,7 +121,7 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
             .join("examples/data/surrol/psm/psm.urdf"));
     let mut args = synth_args(&data, 3, 4, "160x128", 5);
     args.extend(["--urdf".to_string(), urdf.clone()]);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut args: Vec<&str> = args.iter().map(String::as_str).collect();
     let (code, _, err) = kinseg(&args);
     assert_eq!(code, 0, "{err}");
     let v = data.join("video01");
@@ -145,4 +145,16 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
         differs_from_procedural |= image::open(plain.join(&name)).unwrap().into_luma8() != stored;
     }
     assert!(differs_from_procedural);
+    // The settings record says which robot drew the frames, so that a resumed job with the other one is refused.
+    let stamp = std::fs::read_to_string(data.join("synth_settings.toml")).unwrap();
+    assert!(
+        !stamp.contains("robot = \"PSM / large needle driver\""),
+        "{stamp}"
+    );
+    args.pop();
+    args.pop();
+    args.push("--skip-existing");
+    let (code, _, err) = kinseg(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("`robot = "), "{err}");
 }

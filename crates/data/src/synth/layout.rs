@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::frame::{render_frame, FrameResult, VideoCtx, Work};
-use super::plan::{mix, plan_video, split_counts, SynthConfig, VideoPlan};
+use super::plan::{mix, plan_video, split_counts, SynthConfig, VideoPlan, SYNTH_STAMP};
 use super::texture::{GREEN, PALETTES};
 use crate::error::DataError;
 use crate::manifest::{KinematicsFiles, Manifest, Split, VideoEntry};
@@ -110,6 +110,36 @@ fn true_rig_of(plan: &VideoPlan) -> Rig {
     rig
 }
 
+/// Records `cfg`'s settings in `out` ([`SYNTH_STAMP`]). With `skip_existing`, the files already there must be
+/// of the same settings: a stamp of others is refused, naming the first setting that differs, before anything is
+/// written, so that a resumed job never mixes frames of two datasets.
+fn check_stamp(out: &Path, cfg: &SynthConfig, skip_existing: bool) -> Result<(), DataError> {
+    let path = out.join(SYNTH_STAMP);
+    let ours = cfg.stamp();
+    if skip_existing {
+        match std::fs::read_to_string(&path) {
+            Ok(theirs) if theirs == ours => return Ok(()),
+            Ok(theirs) => {
+                let differs = theirs
+                    .lines()
+                    .zip(ours.lines())
+                    .find(|(a, b)| a != b)
+                    .map(|(a, b)| format!("`{a}` there, `{b}` for this job"))
+                    .unwrap_or_else(|| "another stamp".to_string());
+                return Err(DataError::Invalid(format!(
+                    "{}: the files here were generated with other settings ({differs}); --skip-existing would mix two datasets: use another folder, or the settings of the first job",
+                    path.display()
+                )));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => {
+                return Err(DataError::Io(kinseg_io::IoError::Read { path, source }));
+            }
+        }
+    }
+    write_text_atomic(&path, &ours)
+}
+
 /// Generates the dataset under `out` (this `job`'s videos); `progress` is called once per finished frame.
 /// `manifest.toml` is written last, and only once every video of the dataset is complete (its `meta.csv`
 /// exists), so a dataset that opens is whole.
@@ -150,6 +180,7 @@ pub(super) fn generate_with(
         )));
     }
     mkdir(out)?;
+    check_stamp(out, cfg, job.skip_existing)?;
     let psm = Arc::clone(&cfg.robot.arm);
     let model = Arc::clone(&cfg.robot.model);
     let cam = Camera::from_hfov(cfg.width, cfg.height, 60f64.to_radians())?;
@@ -303,7 +334,7 @@ pub(super) fn generate_with(
         return Ok(summaries);
     }
     let manifest = Manifest {
-        name: format!("kinseg synthetic dVRK (seed {})", cfg.seed),
+        name: cfg.dataset_name(),
         frame_width: Some(cfg.width),
         frame_height: Some(cfg.height),
         // Rendered frames have no side artefacts: the networks see, and every method is scored on, the whole

@@ -42,4 +42,4 @@ mod texture;
 
 pub use layout::{generate, SynthJob, VideoSummary};
 pub(crate) use layout::{matrix_text, mkdir, write_text_atomic};
-pub use plan::{split_counts, KinematicError, SynthConfig, SynthRobot};
+pub use plan::{split_counts, KinematicError, SynthConfig, SynthRobot, SYNTH_STAMP};

@@ -110,6 +110,47 @@ impl Default for SynthConfig {
     }
 }
 
+impl SynthConfig {
+    /// The name the generated dataset's manifest gets: it records the seed, so that a dataset found on disk
+    /// can be told from one of another seed.
+    pub fn dataset_name(&self) -> String {
+        format!("kinseg synthetic dVRK (seed {})", self.seed)
+    }
+
+    /// Every setting that decides what is generated, one `key = value` line each (the content of the
+    /// dataset's [`SYNTH_STAMP`]). The robot is its arm's and tool model's names and an FNV-1a fingerprint of
+    /// both descriptions, so that another URDF or mesh shows as another value.
+    pub fn stamp(&self) -> String {
+        let e = &self.error;
+        let robot = format!("{:?}{:?}", self.robot.arm, self.robot.model);
+        let robot_fnv = crate::hash::fnv1a(crate::hash::FNV_OFFSET, robot.as_bytes());
+        format!(
+            "# What `kinseg synth` generated into this folder; a resumed job (--skip-existing) must match it.\n\
+             videos = {}\nframes = {}\nseed = {}\nwidth_px = {}\nheight_px = {}\nframe_period_s = {}\n\
+             base_translation_mm = {}\nbase_rotation_deg = {}\njoint_bias_deg = {}\ninsertion_bias_mm = {}\n\
+             encoder_noise_deg = {}\nencoder_noise_mm = {}\nsensor_noise = {}\n\
+             robot = {:?}\nrobot_fnv1a = \"{robot_fnv:016x}\"\n",
+            self.videos,
+            self.frames,
+            self.seed,
+            self.width,
+            self.height,
+            self.frame_period_s,
+            e.base_translation_mm,
+            e.base_rotation_deg,
+            e.joint_bias_deg,
+            e.insertion_bias_mm,
+            e.encoder_noise_deg,
+            e.encoder_noise_mm,
+            self.sensor_noise,
+            format!("{} / {}", self.robot.arm.name(), self.robot.model.name),
+        )
+    }
+}
+
+/// The file in a synthetic dataset's folder that records what generated it ([`SynthConfig::stamp`]).
+pub const SYNTH_STAMP: &str = "synth_settings.toml";
+
 /// Train / validation / test counts for `n` videos: 8/2/4 for 14, proportional otherwise, with at least one
 /// validation and one test video (and at least one training video).
 pub fn split_counts(n: usize) -> Result<(usize, usize, usize), DataError> {

@@ -46,8 +46,8 @@ fn same_seed_same_bytes_and_the_dataset_opens() {
         }
     }
     files.sort();
-    // 3 videos × (4 frames × 3 images + 3 kinematics + rig + true rig + camera + meta) + manifest.
-    assert_eq!(files.len(), 3 * (4 * 3 + 7) + 1);
+    // 3 videos × (4 frames × 3 images + 3 kinematics + rig + true rig + camera + meta) + manifest + settings.
+    assert_eq!(files.len(), 3 * (4 * 3 + 7) + 2);
     for f in &files {
         let rel = f.strip_prefix(a.path()).unwrap();
         assert_eq!(
