@@ -151,10 +151,20 @@ fn a_urdf_dataset_is_reproduced_by_render_urdf() {
         !stamp.contains("robot = \"PSM / large needle driver\""),
         "{stamp}"
     );
+    // Generated again into the same folder with the procedural tool, resumed or not, the other dataset's files
+    // would mix with this one's: refused, the folder as it was.
+    let before = std::fs::read(v.join("frames/000.png")).unwrap();
     args.pop();
     args.pop();
-    args.push("--skip-existing");
-    let (code, _, err) = kinseg(&args);
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("`robot = "), "{err}");
+    for extra in [None, Some("--skip-existing")] {
+        let mut a = args.clone();
+        a.extend(extra);
+        let (code, _, err) = kinseg(&a);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(
+            err.contains("holds a dataset of other settings (`robot = "),
+            "{err}"
+        );
+    }
+    assert!(std::fs::read(v.join("frames/000.png")).unwrap() == before);
 }

@@ -110,31 +110,35 @@ fn true_rig_of(plan: &VideoPlan) -> Rig {
     rig
 }
 
-/// Records `cfg`'s settings in `out` ([`SYNTH_STAMP`]). With `skip_existing`, the files already there must be
-/// of the same settings: a stamp of others is refused, naming the first setting that differs, before anything is
-/// written, so that a resumed job never mixes frames of two datasets.
+/// Records `cfg`'s settings in `out` ([`SYNTH_STAMP`]). A folder already stamped with other settings is refused,
+/// naming the first setting that differs, before anything is written: with `skip_existing` its files would be
+/// kept among this job's, and without it the other dataset's files that this one does not overwrite (more
+/// frames, more videos) would stay, and frames are found by listing, so either way two datasets would mix.
 fn check_stamp(out: &Path, cfg: &SynthConfig, skip_existing: bool) -> Result<(), DataError> {
     let path = out.join(SYNTH_STAMP);
     let ours = cfg.stamp();
-    if skip_existing {
-        match std::fs::read_to_string(&path) {
-            Ok(theirs) if theirs == ours => return Ok(()),
-            Ok(theirs) => {
-                let differs = theirs
-                    .lines()
-                    .zip(ours.lines())
-                    .find(|(a, b)| a != b)
-                    .map(|(a, b)| format!("`{a}` there, `{b}` for this job"))
-                    .unwrap_or_else(|| "another stamp".to_string());
-                return Err(DataError::Invalid(format!(
-                    "{}: the files here were generated with other settings ({differs}); --skip-existing would mix two datasets: use another folder, or the settings of the first job",
-                    path.display()
-                )));
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(source) => {
-                return Err(DataError::Io(kinseg_io::IoError::Read { path, source }));
-            }
+    match std::fs::read_to_string(&path) {
+        Ok(theirs) if theirs == ours => return Ok(()),
+        Ok(theirs) => {
+            let differs = theirs
+                .lines()
+                .zip(ours.lines())
+                .find(|(a, b)| a != b)
+                .map(|(a, b)| format!("`{a}` there, `{b}` for this job"))
+                .unwrap_or_else(|| "another record".to_string());
+            let why = if skip_existing {
+                "--skip-existing would keep its files among this job's"
+            } else {
+                "its files that this job does not overwrite would stay among this job's"
+            };
+            return Err(DataError::Invalid(format!(
+                "{}: the folder holds a dataset of other settings ({differs}); {why}: remove the folder or choose another",
+                path.display()
+            )));
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(source) => {
+            return Err(DataError::Io(kinseg_io::IoError::Read { path, source }));
         }
     }
     write_text_atomic(&path, &ours)
