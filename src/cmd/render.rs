@@ -158,6 +158,15 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         }
     }
     let digits = (num_steps - 1).to_string().len().max(3);
+    for (dir, wanted) in [
+        (&mask_dir, true),
+        (&parts_dir, args.parts),
+        (&depth_dir, args.depth),
+    ] {
+        if wanted {
+            refuse_foreign_pngs(dir, num_steps, digits)?;
+        }
+    }
     let outputs = Outputs {
         labels: args.parts,
         depth: args.depth,
@@ -199,6 +208,47 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Refuses an output folder holding a PNG that is not one of this recording's `num_steps` masks (`000.png` …,
+/// `digits` wide): whoever reads the folder lists its PNGs, so a longer render's left-over masks would be read as
+/// this one's. PNGs of this recording's step names (another shard's, or a killed run's) are allowed.
+fn refuse_foreign_pngs(dir: &Path, num_steps: usize, digits: usize) -> anyhow::Result<()> {
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list the output folder", dir.display()))?;
+    let mut foreign = Vec::new();
+    for entry in entries {
+        let name = entry
+            .with_context(|| format!("{}: cannot list the output folder", dir.display()))?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
+        let Some(stem) = name.strip_suffix(".png") else {
+            continue;
+        };
+        let ours = stem.len() == digits
+            && stem.bytes().all(|b| b.is_ascii_digit())
+            && stem.parse::<usize>().is_ok_and(|k| k < num_steps);
+        if !ours {
+            foreign.push(name);
+        }
+    }
+    if foreign.is_empty() {
+        return Ok(());
+    }
+    foreign.sort();
+    let more = if foreign.len() > 3 {
+        format!(" and {} more", foreign.len() - 3)
+    } else {
+        String::new()
+    };
+    bail!(
+        "{}: holds {}{more}, not among this recording's {num_steps} time steps ({:0digits$}.png … {:0digits$}.png); they would be read with this render's masks: remove them or choose another --out",
+        dir.display(),
+        foreign[..foreign.len().min(3)].join(", "),
+        0,
+        num_steps - 1
+    )
 }
 
 /// The PSMs (by name) and the ECM (as `ECM`) of `--bag`, on one time grid.

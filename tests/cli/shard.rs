@@ -71,6 +71,26 @@ fn render_shards_by_option_and_by_slurm_environment() {
     );
     assert_eq!(code, 0);
     assert_eq!(files(&d.join("sharded")), all);
+    // A left-over mask of a longer recording (060.png of 60 steps, 000–059) or any other PNG would be listed with
+    // this render's masks: refused, naming them, with the folder as it was; other files are no concern.
+    for extra in ["060.png", "0007.png", "notes.png", "notes.txt"] {
+        std::fs::copy(d.join("sharded/000.png"), d.join("sharded").join(extra)).unwrap();
+    }
+    let before = files(&d.join("sharded"));
+    for skip in [None, Some("--skip-existing")] {
+        let mut a = vec!["render", "--psm1", psm1, "--out", &out];
+        a.extend(skip);
+        let (code, _, err) = kinseg_env(&a, &[]);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("holds 0007.png, 060.png, notes.png, not among this recording's 60 time steps (000.png … 059.png)"),
+            "{err}"
+        );
+        assert_eq!(files(&d.join("sharded")), before);
+    }
+    for extra in ["060.png", "0007.png", "notes.png", "notes.txt"] {
+        std::fs::remove_file(d.join("sharded").join(extra)).unwrap();
+    }
     // Out of range and nonsense environments are errors.
     let (code, _, err) = kinseg_env(
         &[
