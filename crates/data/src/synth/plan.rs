@@ -125,7 +125,7 @@ impl SynthConfig {
         let robot = format!("{:?}{:?}", self.robot.arm, self.robot.model);
         let robot_fnv = crate::hash::fnv1a(crate::hash::FNV_OFFSET, robot.as_bytes());
         format!(
-            "# What `kinseg synth` generated into this folder; a resumed job (--skip-existing) must match it.\n\
+            "# What `kinseg synth` generated into this folder; a later synth into it, resumed or not, must match it.\n\
              videos = {}\nframes = {}\nseed = {}\nwidth_px = {}\nheight_px = {}\nframe_period_s = {}\n\
              base_translation_mm = {}\nbase_rotation_deg = {}\njoint_bias_deg = {}\ninsertion_bias_mm = {}\n\
              encoder_noise_deg = {}\nencoder_noise_mm = {}\nsensor_noise = {}\n\
