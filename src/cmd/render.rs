@@ -143,10 +143,11 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
 
     let shard = args.shard.resolve()?;
 
-    // Output folders.
+    // Output folders, each free of PNGs that are not this recording's.
     let mask_dir = args.out.clone();
     let parts_dir = args.out.join("parts");
     let depth_dir = args.out.join("depth");
+    let digits = (num_steps - 1).to_string().len().max(3);
     for (dir, wanted) in [
         (&mask_dir, true),
         (&parts_dir, args.parts),
@@ -155,15 +156,6 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         if wanted {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
-        }
-    }
-    let digits = (num_steps - 1).to_string().len().max(3);
-    for (dir, wanted) in [
-        (&mask_dir, true),
-        (&parts_dir, args.parts),
-        (&depth_dir, args.depth),
-    ] {
-        if wanted {
             refuse_foreign_pngs(dir, num_steps, digits)?;
         }
     }
@@ -214,12 +206,11 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
 /// `digits` wide): whoever reads the folder lists its PNGs, so a longer render's left-over masks would be read as
 /// this one's. PNGs of this recording's step names (another shard's, or a killed run's) are allowed.
 fn refuse_foreign_pngs(dir: &Path, num_steps: usize, digits: usize) -> anyhow::Result<()> {
-    let entries = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list the output folder", dir.display()))?;
+    let unlisted = || format!("{}: cannot list the output folder", dir.display());
     let mut foreign = Vec::new();
-    for entry in entries {
+    for entry in std::fs::read_dir(dir).with_context(unlisted)? {
         let name = entry
-            .with_context(|| format!("{}: cannot list the output folder", dir.display()))?
+            .with_context(unlisted)?
             .file_name()
             .to_string_lossy()
             .into_owned();
