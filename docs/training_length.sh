@@ -13,7 +13,7 @@
 # directions for the data seed 0). At 12 epochs these are the README command's networks; the page checks its rows
 # against docs/results-synthetic/summary.json.
 # Usage: docs/training_length.sh [WORK]: WORK keeps the runs, and a stage already there is kept.
-# Takes about 70 minutes on 2 cores, build apart.
+# Takes about 45 minutes on 2 cores, build apart (its training alone took 2786 s here).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
