@@ -18,26 +18,13 @@
 # Takes about 45 minutes on 2 cores, build apart.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=$PWD/target/release/kinseg
-if [ $# -ge 1 ]; then
-    work=$1
-    mkdir -p "$work"
-else
-    work=$(mktemp -d)
-    trap 'rm -rf "$work"' EXIT
-fi
-[ -f "$work/data/manifest.toml" ] || "$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+. docs/study.sh
+study_setup "$@"
 candidates=(6 10 14)
-score() { # DIR NAME SPLIT EXTRA…: predict + eval, unless already scored
-    local dir=$1 name=$2 split=$3
-    shift 3
-    [ -f "$dir/$name.json" ] && return
-    "$bin" predict --checkpoint "$dir/train/best.safetensors" --data "$work/data" --split "$split" "$@" \
-        --out "$dir/pred-$name" --gt-out "$work/gt-$split" >> "$dir.log" 2>&1
-    "$bin" eval --pred "$dir/pred-$name" --gt "$work/gt-$split" --json "$dir/$name.json.tmp" > /dev/null
-    mv "$dir/$name.json.tmp" "$dir/$name.json"
-    rm -rf "$dir/pred-$name"
+score() { # DIR NAME SPLIT EXTRA…: the run's best checkpoint scored (study_score)
+    local dir=$1
+    shift
+    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$@"
 }
 smoke=(--smoke 0 --alpha 0.5)
 noise=(--base-error-mm 10 --base-error-seed 0)

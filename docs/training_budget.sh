@@ -17,28 +17,15 @@
 # Takes about 90 minutes on 2 cores, build apart (longer: 2786 s of training here; wider: see the page).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=$PWD/target/release/kinseg
-if [ $# -ge 1 ]; then
-    work=$1
-    mkdir -p "$work"
-else
-    work=$(mktemp -d)
-    trap 'rm -rf "$work"' EXIT
-fi
-[ -f "$work/data/manifest.toml" ] || "$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+. docs/study.sh
+study_setup "$@"
 lengths=(12 24 36)
 wide=0.25
 models=(ternausnet11 rasnet dual-vgg)
-score() { # STAGE NAME SPLIT EXTRA…: predict + eval of the stage's best checkpoint, unless already scored
-    local stage=$1 name=$2 split=$3
-    shift 3
-    [ -f "$stage/$name.json" ] && return
-    "$bin" predict --checkpoint "$stage/best.safetensors" --data "$work/data" --split "$split" "$@" \
-        --out "$stage/pred-$name" --gt-out "$work/gt-$split" >> "$stage/log" 2>&1
-    "$bin" eval --pred "$stage/pred-$name" --gt "$work/gt-$split" --json "$stage/$name.json.tmp" > /dev/null
-    mv "$stage/$name.json.tmp" "$stage/$name.json"
-    rm -rf "$stage/pred-$name"
+score() { # STAGE NAME SPLIT EXTRA…: the stage's best checkpoint scored (study_score)
+    local stage=$1
+    shift
+    study_score "$stage/best.safetensors" "$stage/log" "$stage" "$@"
 }
 smoke=(--smoke 0 --alpha 0.5)
 noise=(--base-error-mm 10 --base-error-seed 0)

@@ -1,0 +1,33 @@
+# Sourced by the study scripts in docs/ that keep their runs in a WORK folder (jitter_selection.sh,
+# training_budget.sh): the release build, the WORK folder holding the README command's dataset, and a
+# checkpoint's score.
+
+# study_setup [WORK]: builds the release binary (sets `bin`) and sets `work` to WORK (created; what it holds is kept)
+# or to a temporary folder removed on exit; synthesises the README command's dataset (14 videos × 40 frames, seed
+# 0) into `$work/data` unless it is there.
+study_setup() {
+    cargo build --release --quiet
+    bin=$PWD/target/release/kinseg
+    if [ $# -ge 1 ]; then
+        work=$1
+        mkdir -p "$work"
+    else
+        work=$(mktemp -d)
+        trap 'rm -rf "$work"' EXIT
+    fi
+    [ -f "$work/data/manifest.toml" ] || "$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+}
+
+# study_score CHECKPOINT LOG DIR NAME SPLIT [PREDICT OPTION…]: `kinseg predict` of CHECKPOINT on SPLIT of the
+# dataset (with the options given) and `kinseg eval` against its ground truth, into DIR/NAME.json, unless that file
+# is there (it is written last, by a rename). The predictions are removed afterwards; predict's output goes to LOG.
+study_score() {
+    local checkpoint=$1 log=$2 dir=$3 name=$4 split=$5
+    shift 5
+    [ -f "$dir/$name.json" ] && return
+    "$bin" predict --checkpoint "$checkpoint" --data "$work/data" --split "$split" "$@" \
+        --out "$dir/pred-$name" --gt-out "$work/gt-$split" >> "$log" 2>&1
+    "$bin" eval --pred "$dir/pred-$name" --gt "$work/gt-$split" --json "$dir/$name.json.tmp" > /dev/null
+    mv "$dir/$name.json.tmp" "$dir/$name.json"
+    rm -rf "$dir/pred-$name"
+}
