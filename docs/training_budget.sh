@@ -32,6 +32,9 @@ noise=(--base-error-mm 10 --base-error-seed 0)
 stage_run() { # MODEL SEED WIDTH EPOCHS RUN: train (resuming RUN's run if it has one) to EPOCHS, then score
     local model=$1 seed=$2 width=$3 epochs=$4 run=$5
     local stage=$run/e$epochs
+    # A run whose first stage has no record was interrupted in it: it starts again, so its recorded time is whole.
+    # A later stage interrupted resumes (exactly), and its time counts from the resume.
+    [ -f "$run/e${lengths[0]}/train.json" ] || rm -rf "$run"
     if [ ! -f "$stage/train.json" ]; then
         echo "seed $seed: $model at width $width to $epochs epochs" >&2
         local resume=()
@@ -39,12 +42,12 @@ stage_run() { # MODEL SEED WIDTH EPOCHS RUN: train (resuming RUN's run if it has
             resume=(--resume)
         fi
         mkdir -p "$stage"
-        local start end
-        start=$(date +%s.%N)
+        local start_ms took_ms
+        start_ms=$(($(date +%s%N) / 1000000))
         "$bin" train --data "$work/data" --model "$model" --width "$width" --size 128x160 --epochs "$epochs" \
             --batch 4 --seed "$seed" "${resume[@]}" --out "$run/train" 2> "$stage/log" > "$stage/train.json.tmp"
-        end=$(date +%s.%N)
-        python3 -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$start" "$end" > "$stage/seconds"
+        took_ms=$(($(date +%s%N) / 1000000 - start_ms))
+        printf '%d.%03d\n' $((took_ms / 1000)) $((took_ms % 1000)) > "$stage/seconds"
         cp "$run/train/best.safetensors" "$run/train/best.json" "$stage/"
         mv "$stage/train.json.tmp" "$stage/train.json"
     fi
@@ -57,8 +60,6 @@ stage_run() { # MODEL SEED WIDTH EPOCHS RUN: train (resuming RUN's run if it has
 }
 for seed in 0 1 2; do
     for model in "${models[@]}"; do
-        # A stage whose record is missing was interrupted: start its run again.
-        [ -f "$work/$model-$seed/e${lengths[0]}/train.json" ] || rm -rf "$work/$model-$seed"
         for epochs in "${lengths[@]}"; do
             stage_run "$model" "$seed" 0.125 "$epochs" "$work/$model-$seed"
         done
@@ -66,7 +67,6 @@ for seed in 0 1 2; do
 done
 for seed in 0 1 2; do
     for model in "${models[@]}"; do
-        [ -f "$work/$model-w$wide-$seed/e${lengths[0]}/train.json" ] || rm -rf "$work/$model-w$wide-$seed"
         stage_run "$model" "$seed" "$wide" "${lengths[0]}" "$work/$model-w$wide-$seed"
     done
 done
