@@ -387,17 +387,46 @@ pub fn seeds_markdown(summary: &Value, seeds: &[u64]) -> String {
     md
 }
 
-/// One row of the claim's checks: what is asked, the value per seed, whether it holds in every seed.
-fn check_row(md: &mut String, what: &str, values: &[Option<f64>], holds: impl Fn(f64) -> bool) {
-    use std::fmt::Write as _;
+/// One row of the claim's checks: what is asked, the value per seed, whether it holds in every seed and in how many
+/// of the `seeds`. A single value (the oracle's, the same for every training seed) holds in all of them or in none.
+fn check_row(
+    md: &mut String,
+    what: &str,
+    values: &[Option<f64>],
+    seeds: usize,
+    holds: impl Fn(f64) -> bool,
+) {
     let cells: Vec<String> = values
         .iter()
         .map(|v| v.map_or("–".into(), |x| format!("{x:+.2}")))
         .collect();
-    let ok = !values.is_empty() && values.iter().all(|v| v.is_some_and(&holds));
+    verdict_row(md, what, &cells, values, seeds, |v| v.is_some_and(&holds));
+}
+
+/// The row's last two cells: "yes" when every value holds (none missing), and "K of N" seeds.
+fn verdict_row(
+    md: &mut String,
+    what: &str,
+    cells: &[String],
+    values: &[Option<f64>],
+    seeds: usize,
+    holds: impl Fn(&Option<f64>) -> bool,
+) {
+    use std::fmt::Write as _;
+    let held = values.iter().filter(|v| holds(v)).count();
+    let ok = !values.is_empty() && held == values.len();
+    let count = if values.len() == 1 && seeds > 1 {
+        if ok {
+            seeds
+        } else {
+            0
+        }
+    } else {
+        held
+    };
     let _ = writeln!(
         md,
-        "| {what} | {} | {} |",
+        "| {what} | {} | {} | {count} of {seeds} |",
         cells.join(", "),
         if ok { "yes" } else { "**no**" }
     );
@@ -405,10 +434,10 @@ fn check_row(md: &mut String, what: &str, values: &[Option<f64>], holds: impl Fn
 
 /// The checks of the claim that kinematics help, per seed, from `summary.json`'s values: the oracle's ceiling,
 /// dual's margins over the best image-only network (clean, smoke, occluded), the reliance controls and the
-/// +10 mm level. Each row gives the value per seed and whether it holds in every seed.
+/// +10 mm level. Each row gives the value per seed, whether it holds in every seed and in how many.
 pub fn checks_markdown(summary: &Value) -> String {
-    use std::fmt::Write as _;
     let per_seed = summary["per_seed"].as_array().cloned().unwrap_or_default();
+    let n = per_seed.len();
     let reference = summary["reference"].as_str().unwrap_or("dual").to_string();
     let get = |s: &Value, path: &[&str]| -> Option<f64> {
         let mut v = s;
@@ -434,12 +463,13 @@ pub fn checks_markdown(summary: &Value) -> String {
     };
     let r = reference.as_str();
     let mut md = String::from(
-        "## Checks of the claim, per seed\n\n| check | per seed | holds in every seed |\n|---|---|---|\n",
+        "## Checks of the claim, per seed\n\n| check | per seed | holds in every seed | seeds where it holds |\n|---|---|---|---:|\n",
     );
     check_row(
         &mut md,
         "oracle, clean (≥ 94 %)",
         &[get(summary, &["oracle", "clean"])],
+        n,
         |v| v >= 94.0,
     );
     let (clean, smoke) = (margin("clean"), margin("smoke"));
@@ -447,12 +477,14 @@ pub fn checks_markdown(summary: &Value) -> String {
         &mut md,
         &format!("{r} − best image-only, clean (≥ +2)"),
         &clean,
+        n,
         |v| v >= 2.0,
     );
     check_row(
         &mut md,
         &format!("{r} − best image-only, smoke (≥ +5)"),
         &smoke,
+        n,
         |v| v >= 5.0,
     );
     let smoke_over_clean: Vec<Option<f64>> = smoke
@@ -464,6 +496,7 @@ pub fn checks_markdown(summary: &Value) -> String {
         &mut md,
         "smoke margin − clean margin (≥ 0)",
         &smoke_over_clean,
+        n,
         |v| v >= 0.0,
     );
     for cond in ["clean", "smoke"] {
@@ -472,18 +505,20 @@ pub fn checks_markdown(summary: &Value) -> String {
             .iter()
             .map(|v| v.map_or("–".into(), kinseg_metrics::format_p))
             .collect();
-        let ok = !ps.is_empty() && ps.iter().all(|v| v.is_some_and(|x| x < 0.01));
-        let _ = writeln!(
-            md,
-            "| paired Wilcoxon p, {r} vs best image-only, {cond} (< 0.01) | {} | {} |",
-            cells.join(", "),
-            if ok { "yes" } else { "**no**" }
+        verdict_row(
+            &mut md,
+            &format!("paired Wilcoxon p, {r} vs best image-only, {cond} (< 0.01)"),
+            &cells,
+            &ps,
+            n,
+            |v| v.is_some_and(|x| x < 0.01),
         );
     }
     check_row(
         &mut md,
         &format!("{r} − best image-only, occluded frames (> 0)"),
         &margin("occluded"),
+        n,
         |v| v > 0.0,
     );
     // Beside the claim: what the mask adds to the network's own image branch (for the dual network RASNet's
@@ -495,6 +530,7 @@ pub fn checks_markdown(summary: &Value) -> String {
             &mut md,
             &format!("(for reference) {r} − {twin}, its image-only twin, {cond} (> 0)"),
             &own,
+            n,
             |v| v > 0.0,
         );
     }
@@ -505,12 +541,14 @@ pub fn checks_markdown(summary: &Value) -> String {
         &mut md,
         &format!("zero mask costs {r}, smoke (≥ 5 points)"),
         &cost("zero_mask", "smoke"),
+        n,
         |v| v >= 5.0,
     );
     check_row(
         &mut md,
         &format!("zero mask costs {r}, clean (≥ 1 point)"),
         &cost("zero_mask", "clean"),
+        n,
         |v| v >= 1.0,
     );
     for cond in ["clean", "smoke"] {
@@ -523,6 +561,7 @@ pub fn checks_markdown(summary: &Value) -> String {
             &mut md,
             &format!("shuffled-mask cost − zero-mask cost, {cond} (≥ 0)"),
             &d,
+            n,
             |v| v >= 0.0,
         );
     }
@@ -536,13 +575,17 @@ pub fn checks_markdown(summary: &Value) -> String {
         .unwrap_or_default();
     let at10: Vec<Option<f64>> = per_seed
         .iter()
-        .zip(&baselines)
-        .map(|(s, b)| Some(get(s, &["noise_mm", "10", "smoke", r])? - get(s, &["smoke", b])?))
+        .enumerate()
+        .map(|(i, s)| {
+            let b = baselines.get(i)?;
+            Some(get(s, &["noise_mm", "10", "smoke", r])? - get(s, &["smoke", b])?)
+        })
         .collect();
     check_row(
         &mut md,
         &format!("+10 mm, smoke: {r} − best image-only (≥ −1)"),
         &at10,
+        n,
         |v| v >= -1.0,
     );
     let drop10 = per(&|s| Some(get(s, &["smoke", r])? - get(s, &["noise_mm", "10", "smoke", r])?));
@@ -550,6 +593,7 @@ pub fn checks_markdown(summary: &Value) -> String {
         &mut md,
         &format!("+10 mm, smoke: {r}'s own drop from 0 mm (≥ 2 points)"),
         &drop10,
+        n,
         |v| v >= 2.0,
     );
     md
@@ -620,27 +664,31 @@ mod tests {
         assert!(md.contains("every seed: **no**"), "{md}");
         assert!(md.contains("every seed: **yes**"), "{md}");
         assert!(
-            md.contains("| dual − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** |"),
+            md.contains(
+                "| dual − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** | 2 of 3 |"
+            ),
             "{md}"
         );
         assert!(
-            md.contains("| dual − best image-only, smoke (≥ +5) | +14.00, +8.00, +21.00 | yes |"),
+            md.contains(
+                "| dual − best image-only, smoke (≥ +5) | +14.00, +8.00, +21.00 | yes | 3 of 3 |"
+            ),
             "{md}"
         );
         assert!(
-            md.contains("| oracle, clean (≥ 94 %) | +96.00 | yes |"),
+            md.contains("| oracle, clean (≥ 94 %) | +96.00 | yes | 3 of 3 |"),
             "{md}"
         );
         // No reliance or noise rows were measured: those checks cannot hold.
         assert!(
-            md.contains("| zero mask costs dual, smoke (≥ 5 points) | –, –, – | **no** |"),
+            md.contains("| zero mask costs dual, smoke (≥ 5 points) | –, –, – | **no** | 0 of 3 |"),
             "{md}"
         );
         // The dual network's image-only twin is RASNet: 80 − 75, 78 − 79, 82 − 70.
         assert_eq!(j["twin"], json!("rasnet"));
         assert!(
             md.contains(
-                "| (for reference) dual − rasnet, its image-only twin, clean (> 0) | +5.00, -1.00, +12.00 | **no** |"
+                "| (for reference) dual − rasnet, its image-only twin, clean (> 0) | +5.00, -1.00, +12.00 | **no** | 2 of 3 |"
             ),
             "{md}"
         );
@@ -672,13 +720,49 @@ mod tests {
         let md = seeds_markdown(&j, &[0, 1, 2]);
         for row in [
             "dual-vgg − best image-only network per seed: +5.00, -1.00, +11.00 points",
-            "| dual-vgg − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** |",
+            "| dual-vgg − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** | 2 of 3 |",
             // 80 − 70, 78 − 60, 82 − 71.
-            "| (for reference) dual-vgg − ternausnet11, its image-only twin, clean (> 0) | +10.00, +18.00, +11.00 | yes |",
-            "| zero mask costs dual-vgg, smoke (≥ 5 points) | –, –, – | **no** |",
+            "| (for reference) dual-vgg − ternausnet11, its image-only twin, clean (> 0) | +10.00, +18.00, +11.00 | yes | 3 of 3 |",
+            "| zero mask costs dual-vgg, smoke (≥ 5 points) | –, –, – | **no** | 0 of 3 |",
         ] {
             assert!(md.contains(row), "{row}\n{md}");
         }
         assert!(!md.contains("| dual − "), "{md}");
+    }
+
+    #[test]
+    fn each_check_counts_the_seeds_where_it_holds() {
+        // Hand-made summary of four seeds: clean margins +3, +1, +2, –(missing); p 0.001, 0.02, 0.5, 1e-4;
+        // an oracle below its 94 % ceiling, the same for every seed.
+        let j = json!({
+            "per_seed": [{"seed": 0}, {"seed": 1}, {"seed": 2}, {"seed": 3}],
+            "reference": "dual",
+            "oracle": {"clean": 93.5},
+            "verdict": {
+                "clean": {"margin_points_per_seed": [3.0, 1.0, 2.0, null],
+                          "wilcoxon_p_per_seed": [0.001, 0.02, 0.5, 1e-4]},
+            },
+        });
+        let md = checks_markdown(&j);
+        assert!(
+            md.contains("| check | per seed | holds in every seed | seeds where it holds |"),
+            "{md}"
+        );
+        for row in [
+            "| oracle, clean (≥ 94 %) | +93.50 | **no** | 0 of 4 |",
+            "| dual − best image-only, clean (≥ +2) | +3.00, +1.00, +2.00, – | **no** | 2 of 4 |",
+            "| paired Wilcoxon p, dual vs best image-only, clean (< 0.01) | 0.001, 0.020, 0.500, 1.0e-4 | **no** | 2 of 4 |",
+            // No best image-only network was recorded: every seed's value is missing.
+            "| +10 mm, smoke: dual − best image-only (≥ −1) | –, –, –, – | **no** | 0 of 4 |",
+        ] {
+            assert!(md.contains(row), "{row}\n{md}");
+        }
+        // One seed: the oracle's single value counts for that seed.
+        let one = json!({"per_seed": [{"seed": 0}], "oracle": {"clean": 95.0}});
+        assert!(
+            checks_markdown(&one).contains("| oracle, clean (≥ 94 %) | +95.00 | yes | 1 of 1 |"),
+            "{}",
+            checks_markdown(&one)
+        );
     }
 }
