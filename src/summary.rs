@@ -603,6 +603,13 @@ pub fn checks_markdown(summary: &Value) -> String {
 mod tests {
     use super::*;
 
+    /// Every row is in the report `md`.
+    fn assert_rows(md: &str, rows: &[&str]) {
+        for row in rows {
+            assert!(md.contains(row), "{row}\n{md}");
+        }
+    }
+
     fn seed(seed: u64, dual: f64, rasnet: f64, ternaus: f64) -> SeedSummary {
         let m = |d: f64, r: f64, t: f64| -> Medians {
             [
@@ -718,15 +725,16 @@ mod tests {
         assert_eq!(j["reference"], json!("dual-vgg"));
         assert_eq!(j["twin"], json!("ternausnet11"));
         let md = seeds_markdown(&j, &[0, 1, 2]);
-        for row in [
-            "dual-vgg − best image-only network per seed: +5.00, -1.00, +11.00 points",
-            "| dual-vgg − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** | 2 of 3 |",
-            // 80 − 70, 78 − 60, 82 − 71.
-            "| (for reference) dual-vgg − ternausnet11, its image-only twin, clean (> 0) | +10.00, +18.00, +11.00 | yes | 3 of 3 |",
-            "| zero mask costs dual-vgg, smoke (≥ 5 points) | –, –, – | **no** | 0 of 3 |",
-        ] {
-            assert!(md.contains(row), "{row}\n{md}");
-        }
+        assert_rows(
+            &md,
+            &[
+                "dual-vgg − best image-only network per seed: +5.00, -1.00, +11.00 points",
+                "| dual-vgg − best image-only, clean (≥ +2) | +5.00, -1.00, +11.00 | **no** | 2 of 3 |",
+                // 80 − 70, 78 − 60, 82 − 71.
+                "| (for reference) dual-vgg − ternausnet11, its image-only twin, clean (> 0) | +10.00, +18.00, +11.00 | yes | 3 of 3 |",
+                "| zero mask costs dual-vgg, smoke (≥ 5 points) | –, –, – | **no** | 0 of 3 |",
+            ],
+        );
         assert!(!md.contains("| dual − "), "{md}");
     }
 
@@ -748,15 +756,16 @@ mod tests {
             md.contains("| check | per seed | holds in every seed | seeds where it holds |"),
             "{md}"
         );
-        for row in [
-            "| oracle, clean (≥ 94 %) | +93.50 | **no** | 0 of 4 |",
-            "| dual − best image-only, clean (≥ +2) | +3.00, +1.00, +2.00, – | **no** | 2 of 4 |",
-            "| paired Wilcoxon p, dual vs best image-only, clean (< 0.01) | 0.001, 0.020, 0.500, 1.0e-4 | **no** | 2 of 4 |",
-            // No best image-only network was recorded: every seed's value is missing.
-            "| +10 mm, smoke: dual − best image-only (≥ −1) | –, –, –, – | **no** | 0 of 4 |",
-        ] {
-            assert!(md.contains(row), "{row}\n{md}");
-        }
+        assert_rows(
+            &md,
+            &[
+                "| oracle, clean (≥ 94 %) | +93.50 | **no** | 0 of 4 |",
+                "| dual − best image-only, clean (≥ +2) | +3.00, +1.00, +2.00, – | **no** | 2 of 4 |",
+                "| paired Wilcoxon p, dual vs best image-only, clean (< 0.01) | 0.001, 0.020, 0.500, 1.0e-4 | **no** | 2 of 4 |",
+                // No best image-only network was recorded: every seed's value is missing.
+                "| +10 mm, smoke: dual − best image-only (≥ −1) | –, –, –, – | **no** | 0 of 4 |",
+            ],
+        );
         // One seed: the oracle's single value counts for that seed.
         let one = json!({"per_seed": [{"seed": 0}], "oracle": {"clean": 95.0}});
         assert!(
