@@ -26,8 +26,6 @@ score() { # DIR NAME SPLIT EXTRA…: the run's best checkpoint scored (study_sco
     shift
     study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$@"
 }
-smoke=(--smoke 0 --alpha 0.5)
-noise=(--base-error-mm 10 --base-error-seed 0)
 for seed in 0 1 2; do
     runs=(ternausnet11:)
     for mm in "${candidates[@]}"; do runs+=("dual-vgg:$mm"); done
@@ -49,10 +47,10 @@ for seed in 0 1 2; do
         fi
         for split in val test; do
             score "$dir" "$split-clean" "$split"
-            score "$dir" "$split-smoke" "$split" "${smoke[@]}"
+            score "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
             if [ -n "$mm" ]; then
-                score "$dir" "$split-clean-10mm" "$split" "${noise[@]}"
-                score "$dir" "$split-smoke-10mm" "$split" "${smoke[@]}" "${noise[@]}"
+                score "$dir" "$split-clean-10mm" "$split" "${study_noise[@]}"
+                score "$dir" "$split-smoke-10mm" "$split" "${study_smoke[@]}" "${study_noise[@]}"
             fi
         done
     done

@@ -18,8 +18,6 @@ if [ ! -f "$work/run/summary.json" ]; then
     "$bin" compare --data "$work/data" --seeds "$seeds" --kinematic-noise 0,2,5,10 --resume --out "$work/run" \
         > "$work/run.log" 2>&1 || { tail -n 20 "$work/run.log" >&2; exit 1; }
 fi
-mkdir -p docs/seed-spread
-cp "$work/run/summary.json" docs/seed-spread/summary.json.tmp
 python3 - "$work/run" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/seed-spread.md.tmp <<'EOF'
 import json, statistics, sys
 run, commit, day = sys.argv[1:4]
@@ -61,15 +59,14 @@ print(f"number of each seed to 1e-9): {'yes' if equal else '**no**'}.")
 print()
 print(f"## {r} − best image-only network over the seeds")
 print()
-print("Points of median IoU per seed, from `summary.json`'s verdict; the asked margin is the acceptance's.")
+print("Points of median IoU per seed, from `summary.json`'s verdict; the report's table of checks below counts the")
+print("seeds where each asked margin holds.")
 print()
-print("| condition | asked | median over seeds | lowest | highest | seeds where it holds |")
-print("|---|---:|---:|---:|---:|---:|")
-for cond, asked, holds in [("clean", "≥ +2", lambda x: x >= 2), ("smoke", "≥ +5", lambda x: x >= 5),
-                           ("occluded", "> 0", lambda x: x > 0)]:
+print("| condition | median over seeds | lowest | highest |")
+print("|---|---:|---:|---:|")
+for cond in ["clean", "smoke", "occluded"]:
     m = summary["verdict"][cond]["margin_points_per_seed"]
-    print(f"| {cond} | {asked} | {statistics.median(m):+.2f} | {min(m):+.2f} | {max(m):+.2f} "
-          f"| {sum(map(holds, m))} of {len(m)} |")
+    print(f"| {cond} | {statistics.median(m):+.2f} | {min(m):+.2f} | {max(m):+.2f} |")
 print()
 print("The run's own report follows (`kinseg compare`'s `report.md`, headings one level down; the per-seed reports it")
 print("names stay in WORK); its table of checks counts the seeds where each check holds. Its machine-readable summary:")
@@ -79,6 +76,8 @@ with open(f"{run}/report.md") as f:
     for line in f:
         print(("#" + line) if line.startswith("#") else line, end="")
 EOF
+mkdir -p docs/seed-spread
+cp "$work/run/summary.json" docs/seed-spread/summary.json.tmp
 mv docs/seed-spread/summary.json.tmp docs/seed-spread/summary.json
 mv docs/seed-spread.md.tmp docs/seed-spread.md
 echo "wrote docs/seed-spread.md"

@@ -1,6 +1,11 @@
 # Sourced by the study scripts in docs/ that keep their runs in a WORK folder (jitter_selection.sh,
-# training_budget.sh): the release build, the WORK folder holding the README command's dataset, and a
-# checkpoint's score.
+# training_budget.sh): the README command's test conditions, the release build, the WORK folder holding its
+# dataset, and a checkpoint's score.
+
+# The README command's test conditions, as `kinseg predict` options: its fBm smoke (seed 0, α 0.5), and its noise
+# study's +10 mm of added base error (the directions it draws for the data seed 0).
+study_smoke=(--smoke 0 --alpha 0.5)
+study_noise=(--base-error-mm 10 --base-error-seed 0)
 
 # study_setup [WORK]: builds the release binary (sets `bin`) and sets `work` to WORK (created; what it holds is kept)
 # or to a temporary folder removed on exit; synthesises the README command's dataset (14 videos × 40 frames, seed

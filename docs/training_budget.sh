@@ -27,8 +27,6 @@ score() { # STAGE NAME SPLIT EXTRA…: the stage's best checkpoint scored (study
     shift
     study_score "$stage/best.safetensors" "$stage/log" "$stage" "$@"
 }
-smoke=(--smoke 0 --alpha 0.5)
-noise=(--base-error-mm 10 --base-error-seed 0)
 stage_run() { # MODEL SEED WIDTH EPOCHS RUN: train (resuming RUN's run if it has one) to EPOCHS, then score
     local model=$1 seed=$2 width=$3 epochs=$4 run=$5
     local stage=$run/e$epochs
@@ -53,9 +51,9 @@ stage_run() { # MODEL SEED WIDTH EPOCHS RUN: train (resuming RUN's run if it has
     fi
     score "$stage" val-clean val
     score "$stage" test-clean test
-    score "$stage" test-smoke test "${smoke[@]}"
+    score "$stage" test-smoke test "${study_smoke[@]}"
     if [ "$model" = dual-vgg ]; then
-        score "$stage" test-smoke-10mm test "${smoke[@]}" "${noise[@]}"
+        score "$stage" test-smoke-10mm test "${study_smoke[@]}" "${study_noise[@]}"
     fi
 }
 for seed in 0 1 2; do
