@@ -168,8 +168,20 @@ for label, rows in (("recorded", r), ("calibrated", o)):
         (lambda v: f"{v:+.2f}" if c.startswith(("margin", "+10 mm −")) else f"{v:.2f}")(
             statistics.median(f(rows[s]) for s in seeds)) for c, f in cols) + " |")
 print()
+print("## The baseline's checks")
+print()
+print("The table of checks of the run on the dataset as it is (its `report.md`); the calibrated run's own follows in its")
+print("report below.")
+print()
+with open(f"{work}/recorded-run/report.md") as f:
+    lines = f.read().split("\n")
+start = lines.index("## Checks of the claim, per seed") + 2
+end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+print("\n".join(lines[start:end]))
+print()
 print("The run's own report follows (`kinseg compare`'s `report.md`, headings one level down; the per-seed reports it")
-print("names stay in WORK). Its machine-readable summary: [`calibrated-training/summary.json`](calibrated-training/summary.json).")
+print("names stay in WORK). The machine-readable summaries: [`calibrated-training/summary.json`](calibrated-training/summary.json),")
+print("and the baseline's [`calibrated-training/recorded-summary.json`](calibrated-training/recorded-summary.json).")
 print()
 with open(f"{work}/run/report.md") as f:
     for line in f:
@@ -177,5 +189,7 @@ with open(f"{work}/run/report.md") as f:
 EOF
 mkdir -p docs/calibrated-training
 cp "$work/run/summary.json" docs/calibrated-training/summary.json.tmp
+cp "$work/recorded-run/summary.json" docs/calibrated-training/recorded-summary.json.tmp
 mv docs/calibrated-training.md.tmp docs/calibrated-training.md
 mv docs/calibrated-training/summary.json.tmp docs/calibrated-training/summary.json
+mv docs/calibrated-training/recorded-summary.json.tmp docs/calibrated-training/recorded-summary.json
