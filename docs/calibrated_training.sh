@@ -54,11 +54,10 @@ for arm in run:$data recorded-run:$work/data; do
     fi
 done
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/calibrated-training.md.tmp <<'EOF'
-import csv, json, statistics, sys
+import csv, statistics, sys
+sys.path.insert(0, "docs")
+from study_json import load, same  # noqa: E402
 work, commit, day = sys.argv[1:4]
-def load(path):
-    with open(path) as f:
-        return json.load(f)
 ours, readme = load(f"{work}/run/summary.json"), load(f"{work}/recorded-run/summary.json")
 ours_r, readme_r = load(f"{work}/run/report.json"), load(f"{work}/recorded-run/report.json")
 docs = load("docs/results-synthetic/summary.json")
@@ -72,19 +71,6 @@ with open(f"{work}/cal/summary.csv") as f:
 by_seed = lambda s: {row["seed"]: row for row in s["per_seed"]}
 o, r = by_seed(ours), by_seed(readme)
 image_only = sorted(m for m in o[seeds[0]]["clean"] if m not in (ref, "sim-only", "oracle"))
-def leaves(v, path=()):
-    """Every number in a JSON value, by its path."""
-    if isinstance(v, dict):
-        for k, x in v.items():
-            yield from leaves(x, path + (k,))
-    elif isinstance(v, list):
-        for i, x in enumerate(v):
-            yield from leaves(x, path + (i,))
-    elif isinstance(v, (int, float)) and not isinstance(v, bool):
-        yield path, float(v)
-def same(a, b):
-    la, lb = dict(leaves(a)), dict(leaves(b))
-    return la.keys() == lb.keys() and all(abs(la[k] - lb[k]) < 1e-9 for k in la)
 unit = lambda rep: sorted({x["provenance"]["vector_unit"] for x in rep["per_seed"].values()})
 def same_image_only(s):
     for m in image_only:

@@ -19,29 +19,15 @@ if [ ! -f "$work/run/summary.json" ]; then
         > "$work/run.log" 2>&1 || { tail -n 20 "$work/run.log" >&2; exit 1; }
 fi
 python3 - "$work/run" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/seed-spread.md.tmp <<'EOF'
-import json, statistics, sys
+import statistics, sys
+sys.path.insert(0, "docs")
+from study_json import load, same  # noqa: E402
 run, commit, day = sys.argv[1:4]
-def load(path):
-    with open(path) as f:
-        return json.load(f)
 summary = load(f"{run}/summary.json")
 readme = load("docs/results-synthetic/summary.json")
 seeds = summary["seeds"]
 assert seeds == list(range(10)), f"{run}: a run of seeds {seeds}, not 0 to 9"
 r = summary["reference"]
-def leaves(v, path=()):
-    """Every number in a JSON value, by its path."""
-    if isinstance(v, dict):
-        for k, x in v.items():
-            yield from leaves(x, path + (k,))
-    elif isinstance(v, list):
-        for i, x in enumerate(v):
-            yield from leaves(x, path + (i,))
-    elif isinstance(v, (int, float)) and not isinstance(v, bool):
-        yield path, float(v)
-def same(a, b):
-    la, lb = dict(leaves(a)), dict(leaves(b))
-    return la.keys() == lb.keys() and all(abs(la[k] - lb[k]) < 1e-9 for k in la)
 ours = {row["seed"]: row for row in summary["per_seed"]}
 equal = all(same(ours[row["seed"]], row) for row in readme["per_seed"])
 readme_seeds = ", ".join(str(row["seed"]) for row in readme["per_seed"])

@@ -1,6 +1,7 @@
 # Sourced by the study scripts in docs/ that keep their runs in a WORK folder (jitter_selection.sh,
-# training_budget.sh): the README command's test conditions, the release build, the WORK folder holding its
-# dataset, and a checkpoint's score.
+# training_budget.sh, seed_spread.sh, calibrated_training.sh): the README command's test conditions, the release
+# build, the WORK folder holding its dataset, and a checkpoint's score. Their page generators read the runs' JSON
+# files with docs/study_json.py.
 
 # The README command's test conditions, as `kinseg predict` options: its fBm smoke (seed 0, α 0.5), and its noise
 # study's +10 mm of added base error (the directions it draws for the data seed 0).

@@ -1,0 +1,27 @@
+"""Imported by the study scripts' page generators in docs/ (seed_spread.sh, calibrated_training.sh): reading a
+run's JSON files and comparing two runs' numbers."""
+import json
+
+
+def load(path):
+    """A JSON file's value."""
+    with open(path) as f:
+        return json.load(f)
+
+
+def leaves(v, path=()):
+    """Every number in a JSON value, by its path."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from leaves(x, path + (k,))
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from leaves(x, path + (i,))
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        yield path, float(v)
+
+
+def same(a, b, tol=1e-9):
+    """Whether two JSON values hold the same numbers at the same paths, each within `tol`."""
+    la, lb = dict(leaves(a)), dict(leaves(b))
+    return la.keys() == lb.keys() and all(abs(la[k] - lb[k]) < tol for k in la)
