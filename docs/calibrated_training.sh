@@ -56,7 +56,7 @@ done
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/calibrated-training.md.tmp <<'EOF'
 import csv, statistics, sys
 sys.path.insert(0, "docs")
-from study_json import load, same  # noqa: E402
+from study_json import load, print_demoted, same  # noqa: E402
 work, commit, day = sys.argv[1:4]
 ours, readme = load(f"{work}/run/summary.json"), load(f"{work}/recorded-run/summary.json")
 ours_r, readme_r = load(f"{work}/run/report.json"), load(f"{work}/recorded-run/report.json")
@@ -169,9 +169,7 @@ print("The run's own report follows (`kinseg compare`'s `report.md`, headings on
 print("names stay in WORK). The machine-readable summaries: [`calibrated-training/summary.json`](calibrated-training/summary.json),")
 print("and the baseline's [`calibrated-training/recorded-summary.json`](calibrated-training/recorded-summary.json).")
 print()
-with open(f"{work}/run/report.md") as f:
-    for line in f:
-        print(("#" + line) if line.startswith("#") else line, end="")
+print_demoted(f"{work}/run/report.md")
 EOF
 mkdir -p docs/calibrated-training
 cp "$work/run/summary.json" docs/calibrated-training/summary.json.tmp
@@ -179,3 +177,4 @@ cp "$work/recorded-run/summary.json" docs/calibrated-training/recorded-summary.j
 mv docs/calibrated-training.md.tmp docs/calibrated-training.md
 mv docs/calibrated-training/summary.json.tmp docs/calibrated-training/summary.json
 mv docs/calibrated-training/recorded-summary.json.tmp docs/calibrated-training/recorded-summary.json
+echo "wrote docs/calibrated-training.md"

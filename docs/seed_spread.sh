@@ -21,7 +21,7 @@ fi
 python3 - "$work/run" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/seed-spread.md.tmp <<'EOF'
 import statistics, sys
 sys.path.insert(0, "docs")
-from study_json import load, same  # noqa: E402
+from study_json import load, print_demoted, same  # noqa: E402
 run, commit, day = sys.argv[1:4]
 summary = load(f"{run}/summary.json")
 readme = load("docs/results-synthetic/summary.json")
@@ -57,9 +57,7 @@ print("The run's own report follows (`kinseg compare`'s `report.md`, headings on
 print("names stay in WORK); its table of checks counts the seeds where each check holds. Its machine-readable summary:")
 print("[`seed-spread/summary.json`](seed-spread/summary.json).")
 print()
-with open(f"{run}/report.md") as f:
-    for line in f:
-        print(("#" + line) if line.startswith("#") else line, end="")
+print_demoted(f"{run}/report.md")
 EOF
 mkdir -p docs/seed-spread
 cp "$work/run/summary.json" docs/seed-spread/summary.json.tmp

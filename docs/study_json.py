@@ -25,3 +25,10 @@ def same(a, b, tol=1e-9):
     """Whether two JSON values hold the same numbers at the same paths, each within `tol`."""
     la, lb = dict(leaves(a)), dict(leaves(b))
     return la.keys() == lb.keys() and all(abs(la[k] - lb[k]) < tol for k in la)
+
+
+def print_demoted(path):
+    """A markdown file, printed with every heading one level down (a run's report inside a study's page)."""
+    with open(path) as f:
+        for line in f:
+            print(("#" + line) if line.startswith("#") else line, end="")
