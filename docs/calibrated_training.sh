@@ -98,8 +98,9 @@ print()
 print(f"Both runs were made here (vector unit {', '.join(unit(ours_r))}; the README command's run: "
       f"{', '.join(unit(docs_r))}). The run on the dataset as it is equals the README command's "
       "(`docs/results-synthetic/summary.json`, every number of each seed to 1e-9): "
-      f"{'yes' if same(readme['per_seed'], docs['per_seed']) else 'no'}; where it does not, the machines' vector units "
-      "differ, which gives other weights, and the comparison below is between the two runs made here.")
+      + ("yes." if same(readme["per_seed"], docs["per_seed"]) else
+         "no: training on another vector unit gives other weights, so the comparison below is between the two runs "
+         "made here."))
 print()
 print("## The training videos' calibration")
 print()
