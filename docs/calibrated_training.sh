@@ -22,7 +22,7 @@
 # both runs (checked below).
 #
 # Usage: docs/calibrated_training.sh [WORK]: WORK keeps the run (a finished run is reused, an interrupted one
-# resumed). Takes about 20 to 40 minutes on 2 cores (the CPU's vector unit decides), build apart.
+# resumed). Takes about 35 to 60 minutes on 2 cores (the CPU's vector unit decides), build apart.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . docs/study.sh
@@ -51,6 +51,19 @@ for arm in run:$data recorded-run:$work/data; do
     if [ ! -f "$out/summary.json" ]; then
         "$bin" compare --data "${arm#*:}" --seeds 0,1,2 --kinematic-noise 0,2,5,10 --resume --out "$out" \
             > "$out.log" 2>&1 || { tail -n 20 "$out.log" >&2; exit 1; }
+    fi
+done
+# Test-time calibration as well (`kinseg compare --calibrate`: each test video's kinematics corrected from the
+# predictions of the image-only network best on validation, never the ground truth), on copies of both runs with
+# their checkpoints reused (--resume trains no further), at the noise levels 0 and 10 mm. Reported only.
+for arm in run:$data recorded-run:$work/data; do
+    src=$work/${arm%%:*}
+    out=$src-testcal
+    if [ ! -f "$out/summary.json" ]; then
+        [ -d "$out.tmp" ] || cp -r "$src" "$out.tmp"
+        "$bin" compare --data "${arm#*:}" --seeds 0,1,2 --kinematic-noise 0,10 --calibrate --resume --out "$out.tmp" \
+            > "$out.log" 2>&1 || { tail -n 20 "$out.log" >&2; exit 1; }
+        mv "$out.tmp" "$out"
     fi
 done
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/calibrated-training.md.tmp <<'EOF'
@@ -154,6 +167,40 @@ for label, rows in (("recorded", r), ("calibrated", o)):
     print(f"| {label} | median | " + " | ".join(
         (lambda v: f"{v:+.2f}" if c.startswith(("margin", "+10 mm −")) else f"{v:.2f}")(
             statistics.median(f(rows[s]) for s in seeds)) for c, f in cols) + " |")
+print()
+cal_o = by_seed(load(f"{work}/run-testcal/summary.json"))
+cal_r = by_seed(load(f"{work}/recorded-run-testcal/summary.json"))
+cref, csim = f"{ref} (calibrated)", "sim-only (calibrated)"
+def resumed_same(c, base):
+    """The resumed runs test the same checkpoints: their rows without calibration equal the runs' own."""
+    return all(abs(c[s][cond][m] - base[s][cond][m]) < 1e-9
+               for s in seeds for cond in ("clean", "smoke") for m in base[s][cond])
+print("## With test-time calibration as well")
+print()
+print("`kinseg compare --calibrate` on copies of both runs, their checkpoints reused, noise levels 0 and 10 mm: each test")
+print("video's kinematics are corrected from the predictions of the image-only network best on validation (never the")
+print(f"ground truth) and the masks drawn again, for \"{csim}\" and \"{cref}\". A method that reads an image-only")
+print("network's output, not the README command's; reported only. The resumed runs' rows without calibration equal the")
+print(f"runs' own in every seed: {'yes' if resumed_same(cal_o, o) and resumed_same(cal_r, r) else '**no**'}. Median IoU (%); the")
+print(f"margins are {cref}'s, over the seed's best image-only network and over {csim}.")
+print()
+ccols = [("clean", lambda x: x["clean"][cref]), ("smoke", lambda x: x["smoke"][cref]),
+         (f"{csim}, clean", lambda x: x["clean"][csim]), (f"{csim}, smoke", lambda x: x["smoke"][csim]),
+         ("margin clean", lambda x: x["clean"][cref] - max(x["clean"][m] for m in image_only)),
+         ("margin smoke", lambda x: x["smoke"][cref] - max(x["smoke"][m] for m in image_only)),
+         (f"− {csim}, smoke", lambda x: x["smoke"][cref] - x["smoke"][csim]),
+         ("+10 mm, smoke", lambda x: x["noise_mm"]["10"]["smoke"][cref])]
+signed = lambda c: c.startswith(("margin", "−"))
+print("| training kinematics | seed | " + " | ".join(c for c, _ in ccols) + " |")
+print("|---|---:|" + "---:|" * len(ccols))
+for label, rows in (("recorded", cal_r), ("calibrated", cal_o)):
+    for s in seeds:
+        print(f"| {label} | {s} | " + " | ".join(
+            f"{f(rows[s]):+.2f}" if signed(c) else f"{f(rows[s]):.2f}" for c, f in ccols) + " |")
+for label, rows in (("recorded", cal_r), ("calibrated", cal_o)):
+    print(f"| {label} | median | " + " | ".join(
+        (lambda v: f"{v:+.2f}" if signed(c) else f"{v:.2f}")(statistics.median(f(rows[s]) for s in seeds))
+        for c, f in ccols) + " |")
 print()
 print("## The baseline's checks")
 print()
