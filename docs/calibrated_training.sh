@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Regenerates docs/calibrated-training.md and docs/calibrated-training/summary.json: does the dual network learn to
-# use its mask better when its training masks are drawn from kinematics calibrated to the training labels?
+# Regenerates docs/calibrated-training.md and docs/calibrated-training/{summary,recorded-summary}.json (the run with
+# calibrated training kinematics, and the baseline's): does the dual network learn to use its mask better when its
+# training masks are drawn from kinematics calibrated to the training labels?
 #
 # The README command trains on masks drawn from the recorded kinematics, which place the tools a few millimetres
 # off, and the recipe misaligns them further: the network never sees a mask that is right, and it gains nothing
@@ -71,18 +72,18 @@ import csv, statistics, sys
 sys.path.insert(0, "docs")
 from study_json import load, print_demoted, same  # noqa: E402
 work, commit, day = sys.argv[1:4]
-ours, readme = load(f"{work}/run/summary.json"), load(f"{work}/recorded-run/summary.json")
-ours_r, readme_r = load(f"{work}/run/report.json"), load(f"{work}/recorded-run/report.json")
+ours, base = load(f"{work}/run/summary.json"), load(f"{work}/recorded-run/summary.json")
+ours_r, base_r = load(f"{work}/run/report.json"), load(f"{work}/recorded-run/report.json")
 docs = load("docs/results-synthetic/summary.json")
 docs_r = load("docs/results-synthetic/report.json")
-assert ours["seeds"] == readme["seeds"], f"seeds {ours['seeds']}, the README command's {readme['seeds']}"
+assert ours["seeds"] == base["seeds"], f"seeds {ours['seeds']}, the baseline's {base['seeds']}"
 seeds = ours["seeds"]
 ref = ours["reference"]
-assert ref == readme["reference"] == docs["reference"], f"proposed method {ref}, the README command's {docs['reference']}"
+assert ref == base["reference"] == docs["reference"], f"proposed method {ref}, the README command's {docs['reference']}"
 with open(f"{work}/cal/summary.csv") as f:
     cal = list(csv.DictReader(f))
 by_seed = lambda s: {row["seed"]: row for row in s["per_seed"]}
-o, r = by_seed(ours), by_seed(readme)
+o, r = by_seed(ours), by_seed(base)
 image_only = sorted(m for m in o[seeds[0]]["clean"] if m not in (ref, "sim-only", "oracle"))
 unit = lambda rep: sorted({x["provenance"]["vector_unit"] for x in rep["per_seed"].values()})
 def same_image_only(s):
@@ -91,11 +92,11 @@ def same_image_only(s):
             if abs(o[s][cond][m] - r[s][cond][m]) > 1e-9:
                 return False
         a = ours_r["per_seed"][str(s)]["training"][m]["best_val_iou"]
-        b = readme_r["per_seed"][str(s)]["training"][m]["best_val_iou"]
+        b = base_r["per_seed"][str(s)]["training"][m]["best_val_iou"]
         if abs(a - b) > 1e-9:
             return False
     return True
-crit = {s: (readme_r["per_seed"][str(s)]["training"][ref]["best_val_iou"],
+crit = {s: (base_r["per_seed"][str(s)]["training"][ref]["best_val_iou"],
             ours_r["per_seed"][str(s)]["training"][ref]["best_val_iou"]) for s in seeds}
 adopt = all(c > b for b, c in crit.values())
 print("# Training on calibrated kinematics: a study")
@@ -111,7 +112,7 @@ print()
 print(f"Both runs were made here (vector unit {', '.join(unit(ours_r))}; the README command's run: "
       f"{', '.join(unit(docs_r))}). The run on the dataset as it is equals the README command's "
       "(`docs/results-synthetic/summary.json`, every number of each seed to 1e-9): "
-      + ("yes." if same(readme["per_seed"], docs["per_seed"]) else
+      + ("yes." if same(base["per_seed"], docs["per_seed"]) else
          "no: training on another vector unit gives other weights, so the comparison below is between the two runs "
          "made here."))
 print()
