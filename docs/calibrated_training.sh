@@ -70,7 +70,7 @@ done
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/calibrated-training.md.tmp <<'EOF'
 import csv, statistics, sys
 sys.path.insert(0, "docs")
-from study_json import load, print_demoted, same  # noqa: E402
+from study_json import by_seed, load, print_demoted, same  # noqa: E402
 work, commit, day = sys.argv[1:4]
 ours, base = load(f"{work}/run/summary.json"), load(f"{work}/recorded-run/summary.json")
 ours_r, base_r = load(f"{work}/run/report.json"), load(f"{work}/recorded-run/report.json")
@@ -82,22 +82,19 @@ ref = ours["reference"]
 assert ref == base["reference"] == docs["reference"], f"proposed method {ref}, the README command's {docs['reference']}"
 with open(f"{work}/cal/summary.csv") as f:
     cal = list(csv.DictReader(f))
-by_seed = lambda s: {row["seed"]: row for row in s["per_seed"]}
 o, r = by_seed(ours), by_seed(base)
 image_only = sorted(m for m in o[seeds[0]]["clean"] if m not in (ref, "sim-only", "oracle"))
 unit = lambda rep: sorted({x["provenance"]["vector_unit"] for x in rep["per_seed"].values()})
+val_iou = lambda rep, s, m: rep["per_seed"][str(s)]["training"][m]["best_val_iou"]
 def same_image_only(s):
     for m in image_only:
         for cond in ("clean", "smoke", "occluded"):
             if abs(o[s][cond][m] - r[s][cond][m]) > 1e-9:
                 return False
-        a = ours_r["per_seed"][str(s)]["training"][m]["best_val_iou"]
-        b = base_r["per_seed"][str(s)]["training"][m]["best_val_iou"]
-        if abs(a - b) > 1e-9:
+        if abs(val_iou(ours_r, s, m) - val_iou(base_r, s, m)) > 1e-9:
             return False
     return True
-crit = {s: (base_r["per_seed"][str(s)]["training"][ref]["best_val_iou"],
-            ours_r["per_seed"][str(s)]["training"][ref]["best_val_iou"]) for s in seeds}
+crit = {s: (val_iou(base_r, s, ref), val_iou(ours_r, s, ref)) for s in seeds}
 adopt = all(c > b for b, c in crit.values())
 print("# Training on calibrated kinematics: a study")
 print()
@@ -150,24 +147,29 @@ print()
 print(f"Median IoU (%) of {ref} per seed; the margins are over the best image-only network of the seed, the costs are")
 print("the recorded masks' score minus the zeroed masks' (with smoke), and the +10 mm drop is with smoke.")
 print()
-def margin(row, cond):
-    return row[cond][ref] - max(row[cond][m] for m in image_only)
+def best(row, cond):
+    """The best image-only network's median in a seed's row."""
+    return max(row[cond][m] for m in image_only)
+def margin(row, cond, method=ref):
+    return row[cond][method] - best(row, cond)
+def print_table(cols, arms, signed):
+    """One row per arm and seed, then one median row per arm; `signed` columns print with their sign."""
+    fmt = lambda c, v: f"{v:+.2f}" if signed(c) else f"{v:.2f}"
+    print("| training kinematics | seed | " + " | ".join(c for c, _ in cols) + " |")
+    print("|---|---:|" + "---:|" * len(cols))
+    for label, rows in arms:
+        for s in seeds:
+            print(f"| {label} | {s} | " + " | ".join(fmt(c, f(rows[s])) for c, f in cols) + " |")
+    for label, rows in arms:
+        print(f"| {label} | median | " + " | ".join(
+            fmt(c, statistics.median(f(rows[s]) for s in seeds)) for c, f in cols) + " |")
 cols = [("clean", lambda x: x["clean"][ref]), ("smoke", lambda x: x["smoke"][ref]),
         ("margin clean", lambda x: margin(x, "clean")), ("margin smoke", lambda x: margin(x, "smoke")),
         ("margin occluded", lambda x: margin(x, "occluded")),
         ("zero-mask cost, smoke", lambda x: x["smoke"][ref] - x["zero_mask"]["smoke"][ref]),
-        ("+10 mm − best image-only, smoke", lambda x: x["noise_mm"]["10"]["smoke"][ref] - max(x["smoke"][m] for m in image_only)),
+        ("+10 mm − best image-only, smoke", lambda x: x["noise_mm"]["10"]["smoke"][ref] - best(x, "smoke")),
         ("+10 mm drop, smoke", lambda x: x["smoke"][ref] - x["noise_mm"]["10"]["smoke"][ref])]
-print("| training kinematics | seed | " + " | ".join(c for c, _ in cols) + " |")
-print("|---|---:|" + "---:|" * len(cols))
-for label, rows in (("recorded", r), ("calibrated", o)):
-    for s in seeds:
-        print(f"| {label} | {s} | " + " | ".join(
-            f"{f(rows[s]):+.2f}" if c.startswith(("margin", "+10 mm −")) else f"{f(rows[s]):.2f}" for c, f in cols) + " |")
-for label, rows in (("recorded", r), ("calibrated", o)):
-    print(f"| {label} | median | " + " | ".join(
-        (lambda v: f"{v:+.2f}" if c.startswith(("margin", "+10 mm −")) else f"{v:.2f}")(
-            statistics.median(f(rows[s]) for s in seeds)) for c, f in cols) + " |")
+print_table(cols, (("recorded", r), ("calibrated", o)), lambda c: c.startswith(("margin", "+10 mm −")))
 print()
 cal_o = by_seed(load(f"{work}/run-testcal/summary.json"))
 cal_r = by_seed(load(f"{work}/recorded-run-testcal/summary.json"))
@@ -187,21 +189,10 @@ print(f"margins are {cref}'s, over the seed's best image-only network and over {
 print()
 ccols = [("clean", lambda x: x["clean"][cref]), ("smoke", lambda x: x["smoke"][cref]),
          (f"{csim}, clean", lambda x: x["clean"][csim]), (f"{csim}, smoke", lambda x: x["smoke"][csim]),
-         ("margin clean", lambda x: x["clean"][cref] - max(x["clean"][m] for m in image_only)),
-         ("margin smoke", lambda x: x["smoke"][cref] - max(x["smoke"][m] for m in image_only)),
+         ("margin clean", lambda x: margin(x, "clean", cref)), ("margin smoke", lambda x: margin(x, "smoke", cref)),
          (f"− {csim}, smoke", lambda x: x["smoke"][cref] - x["smoke"][csim]),
          ("+10 mm, smoke", lambda x: x["noise_mm"]["10"]["smoke"][cref])]
-signed = lambda c: c.startswith(("margin", "−"))
-print("| training kinematics | seed | " + " | ".join(c for c, _ in ccols) + " |")
-print("|---|---:|" + "---:|" * len(ccols))
-for label, rows in (("recorded", cal_r), ("calibrated", cal_o)):
-    for s in seeds:
-        print(f"| {label} | {s} | " + " | ".join(
-            f"{f(rows[s]):+.2f}" if signed(c) else f"{f(rows[s]):.2f}" for c, f in ccols) + " |")
-for label, rows in (("recorded", cal_r), ("calibrated", cal_o)):
-    print(f"| {label} | median | " + " | ".join(
-        (lambda v: f"{v:+.2f}" if signed(c) else f"{v:.2f}")(statistics.median(f(rows[s]) for s in seeds))
-        for c, f in ccols) + " |")
+print_table(ccols, (("recorded", cal_r), ("calibrated", cal_o)), lambda c: c.startswith(("margin", "−")))
 print()
 print("## The baseline's checks")
 print()

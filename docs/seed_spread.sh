@@ -21,14 +21,14 @@ fi
 python3 - "$work/run" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/seed-spread.md.tmp <<'EOF'
 import statistics, sys
 sys.path.insert(0, "docs")
-from study_json import load, print_demoted, same  # noqa: E402
+from study_json import by_seed, load, print_demoted, same  # noqa: E402
 run, commit, day = sys.argv[1:4]
 summary = load(f"{run}/summary.json")
 readme = load("docs/results-synthetic/summary.json")
 seeds = summary["seeds"]
 assert seeds == list(range(10)), f"{run}: a run of seeds {seeds}, not 0 to 9"
 r = summary["reference"]
-ours = {row["seed"]: row for row in summary["per_seed"]}
+ours = by_seed(summary)
 equal = all(same(ours[row["seed"]], row) for row in readme["per_seed"])
 readme_seeds = ", ".join(str(row["seed"]) for row in readme["per_seed"])
 print("# Ten training seeds of the README command: a study")

@@ -32,3 +32,8 @@ def print_demoted(path):
     with open(path) as f:
         for line in f:
             print(("#" + line) if line.startswith("#") else line, end="")
+
+
+def by_seed(summary):
+    """A `kinseg compare` summary's per-seed entries, by training seed."""
+    return {row["seed"]: row for row in summary["per_seed"]}
