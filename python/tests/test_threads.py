@@ -28,7 +28,7 @@ def count_until(done: threading.Event) -> int:
 
 def test_python_runs_while_rendering(example_q):
     psm1, psm2, _ = example_q
-    q1, q2 = np.tile(psm1, (8, 1)), np.tile(psm2, (8, 1))  # 480 steps at 720×576: ~0.5 s on one thread
+    q1, q2 = np.tile(psm1, (8, 1)), np.tile(psm2, (8, 1))  # 480 steps at 720×576: 0.1 to 0.5 s on one thread
 
     # The loop's rate alone (the other thread sleeps, which releases the GIL).
     done = threading.Event()
@@ -40,7 +40,11 @@ def test_python_runs_while_rendering(example_q):
     done = threading.Event()
 
     def render():
-        kinseg.render_masks(q1, q2, num_threads=1)
+        # Rendered again until the renders have lasted long enough to tell, however fast the machine: each call
+        # releases the GIL for its whole length, and takes it back only between calls.
+        end = time.perf_counter() + 0.5
+        while time.perf_counter() < end:
+            kinseg.render_masks(q1, q2, num_threads=1)
         done.set()
 
     t = threading.Thread(target=render)
@@ -51,8 +55,8 @@ def test_python_runs_while_rendering(example_q):
     elapsed = time.perf_counter() - t0
     share = ticks / elapsed / alone
     print(f"the Python loop ran at {share:.0%} of its own speed during a {elapsed:.2f} s render")
-    # Had the render held the GIL, the loop would have run for one switch interval (5 ms) at most: < 5 %.
-    assert elapsed > 0.1, "the render was too short to tell"
+    # Had the render held the GIL, the loop would have run between the calls only (one switch interval, 5 ms,
+    # per call of 0.1 s or more): < 5 %.
     assert share > 0.25, f"{share:.1%} of the loop's speed while rendering for {elapsed:.2f} s"
 
 
