@@ -38,13 +38,7 @@ for seed in 0 1 2; do
             extra=(--jitter-mm "$mm")
             dir=$work/$model-${mm}mm-$seed
         fi
-        if [ ! -f "$dir.json" ]; then
-            echo "seed $seed: $model ${mm:+jitter $mm mm}" >&2
-            rm -rf "$dir/train"
-            "$bin" train --data "$work/data" --model "$model" --width 0.125 --size 128x160 --epochs 12 --batch 4 \
-                --seed "$seed" "${extra[@]}" --out "$dir/train" 2> "$dir.log" > "$dir.json.tmp"
-            mv "$dir.json.tmp" "$dir.json"
-        fi
+        study_train "$dir" "$model" "$seed" "${extra[@]}"
         for split in val test; do
             score "$dir" "$split-clean" "$split"
             score "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
@@ -57,14 +51,14 @@ for seed in 0 1 2; do
 done
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" "${candidates[@]}" \
     > docs/jitter-selection.md.tmp <<'EOF'
-import json, statistics, sys
+import statistics, sys
+sys.path.insert(0, "docs")
+from study_json import median_iou  # noqa: E402
 work, commit, day = sys.argv[1:4]
 candidates = [int(c) for c in sys.argv[4:]]
 default = 6
 seeds = [0, 1, 2]
-def iou(run, seed, name):
-    with open(f"{work}/{run}-{seed}/{name}.json") as f:
-        return 100.0 * json.load(f)["overall"]["iou"]["median"]
+iou = lambda run, seed, name: median_iou(f"{work}/{run}-{seed}/{name}.json")
 dual = lambda mm: f"dual-vgg-{mm}mm"
 tern = "ternausnet11"
 def checks(split, mm, seed):

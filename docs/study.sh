@@ -1,6 +1,6 @@
 # Sourced by the study scripts in docs/ that keep their runs in a WORK folder (jitter_selection.sh,
-# training_budget.sh, seed_spread.sh, calibrated_training.sh): the README command's test conditions, the release
-# build, the WORK folder holding its dataset, and a checkpoint's score. Their page generators read the runs' JSON
+# mask_keep_selection.sh, training_budget.sh, seed_spread.sh, calibrated_training.sh): the README command's test
+# conditions, the release build, the WORK folder holding its dataset, a training run, and a checkpoint's score. Their page generators read the runs' JSON
 # files with docs/study_json.py.
 
 # The README command's test conditions, as `kinseg predict` options: its fBm smoke (seed 0, α 0.5), and its noise
@@ -22,6 +22,20 @@ study_setup() {
         trap 'rm -rf "$work"' EXIT
     fi
     [ -f "$work/data/manifest.toml" ] || "$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+}
+
+# study_train DIR MODEL SEED [TRAIN OPTION…]: `kinseg train` of MODEL on the dataset with the README command's
+# training settings (width 0.125, 128×160, 12 epochs, batch 4, the recipe) and training seed SEED into DIR/train,
+# its summary line into DIR.json (written last, by a rename), its progress into DIR.log, unless DIR.json is there.
+study_train() {
+    local dir=$1 model=$2 seed=$3
+    shift 3
+    [ -f "$dir.json" ] && return
+    echo "seed $seed: $model $*" >&2
+    rm -rf "$dir/train"
+    "$bin" train --data "$work/data" --model "$model" --width 0.125 --size 128x160 --epochs 12 --batch 4 \
+        --seed "$seed" "$@" --out "$dir/train" 2> "$dir.log" > "$dir.json.tmp"
+    mv "$dir.json.tmp" "$dir.json"
 }
 
 # study_score CHECKPOINT LOG DIR NAME SPLIT [PREDICT OPTION…]: `kinseg predict` of CHECKPOINT on SPLIT of the

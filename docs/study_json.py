@@ -1,5 +1,5 @@
-"""Imported by the study scripts' page generators in docs/ (seed_spread.sh, calibrated_training.sh): reading a
-run's JSON files and comparing two runs' numbers."""
+"""Imported by the study scripts' page generators in docs/ (seed_spread.sh, calibrated_training.sh,
+jitter_selection.sh, mask_keep_selection.sh): reading a run's JSON files and comparing two runs' numbers."""
 import json
 
 
@@ -7,6 +7,11 @@ def load(path):
     """A JSON file's value."""
     with open(path) as f:
         return json.load(f)
+
+
+def median_iou(path):
+    """The overall median IoU, in %, of a `kinseg eval` JSON file."""
+    return 100.0 * load(path)["overall"]["iou"]["median"]
 
 
 def leaves(v, path=()):

@@ -71,6 +71,16 @@ pub struct TrainArgs {
     /// corrupted the same way.
     #[arg(long, value_name = "LIST", conflicts_with = "no_recipe")]
     recipe_without: Option<String>,
+    /// The probability that a training sample's simulated mask is kept as recorded, untouched by the recipe's
+    /// misalignment, dilation, erosion and dropout (default 0). A study's option; the validation copy draws it
+    /// the same way.
+    #[arg(
+        long,
+        value_name = "P",
+        conflicts_with = "no_recipe",
+        allow_hyphen_values = true
+    )]
+    recipe_keep_mask: Option<f64>,
     #[command(flatten)]
     jitter: JitterArgs,
     /// No random flips.
@@ -138,14 +148,20 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         max_minutes: args.max_minutes,
         threshold: 0.3,
         seed: args.seed,
-        recipe: match (&args.recipe_without, args.no_recipe) {
-            (_, true) => None,
-            (None, false) => Some(kinseg_data::Recipe::DEFAULT),
-            (Some(list), false) => Some(kinseg_data::Recipe {
-                corruptions: kinseg_data::Corruptions::without(list)
-                    .with_context(|| format!("--recipe-without {list:?}"))?,
-                ..kinseg_data::Recipe::DEFAULT
-            }),
+        recipe: if args.no_recipe {
+            None
+        } else {
+            let mut r = kinseg_data::Recipe::DEFAULT;
+            if let Some(list) = &args.recipe_without {
+                r.corruptions = kinseg_data::Corruptions::without(list)
+                    .with_context(|| format!("--recipe-without {list:?}"))?;
+            }
+            if let Some(p) = args.recipe_keep_mask {
+                r.keep_mask = p;
+                r.check()
+                    .with_context(|| format!("--recipe-keep-mask {p}"))?;
+            }
+            Some(r)
         },
     };
     // Before reading any frame: a batch that cannot fit in memory is refused now, not by an abort later.
@@ -193,6 +209,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             "recipe": cfg.recipe.map(|r| serde_json::json!({
                 "without": r.corruptions.off(),
                 "jitter_mm": jitter_mm,
+                "keep_mask": r.keep_mask,
             })),
         })
     );

@@ -151,8 +151,9 @@ fn train_predict_eval_and_refusals() {
     assert_eq!(code, 2);
     assert!(err.contains("not ternausnet11"), "{err}");
     // Resuming the run with anything that changes its training stream is refused, naming what differs and
-    // leaving its `last` checkpoint as it was: the seed, the batch, the recipe, the range of the recipe's mask
-    // jitter (which changes its misaligned masks) and the data (another data seed, same names and sizes).
+    // leaving its `last` checkpoint as it was: the seed, the batch, the recipe (its share of masks kept as
+    // recorded too), the range of the recipe's mask jitter (which changes its misaligned masks) and the data
+    // (another data seed, same names and sizes).
     let other_data = dir.path().join("other_data");
     synth_dataset(&other_data, 3, 4, "160x128", 2);
     let last = std::fs::read(run.join("last.safetensors")).unwrap();
@@ -176,6 +177,11 @@ fn train_predict_eval_and_refusals() {
             &data,
             &["--seed", "3", "--batch", "2", "--jitter-mm", "7"][..],
             "other training or validation samples",
+        ),
+        (
+            &data,
+            &["--seed", "3", "--batch", "2", "--recipe-keep-mask", "0.5"][..],
+            "keep_mask: 0.5",
         ),
         (
             &other_data,
@@ -238,6 +244,15 @@ fn train_predict_eval_and_refusals() {
         (&["--jitter-mm", "NaN"][..], "--jitter-mm NaN: expected"),
         (
             &["--jitter-mm", "5", "--no-recipe"][..],
+            "cannot be used with",
+        ),
+        (
+            &["--recipe-keep-mask", "1.5"][..],
+            "keep_mask = 1.5: expected a probability in [0, 1]",
+        ),
+        (&["--recipe-keep-mask", "NaN"][..], "--recipe-keep-mask NaN"),
+        (
+            &["--recipe-keep-mask", "0.5", "--no-recipe"][..],
             "cannot be used with",
         ),
     ] {

@@ -16,6 +16,7 @@
 //! The simulated mask ([`perturb_mask`]) is replaced, with [`Recipe::misalign`], by one of the video's masks
 //! re-rendered from perturbed kinematics (drawn per sample from those given), then dilated or eroded by up to
 //! [`Recipe::morph_px`] pixels, and blanked with [`Recipe::dropout`] so that an image-only fallback is learned.
+//! With [`Recipe::keep_mask`] (0 by default, a study's option) it is first kept as recorded, untouched.
 //! Every draw comes from the caller's seeded generator: the same seed gives the same samples.
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
@@ -111,6 +112,11 @@ pub struct Recipe {
     pub morph_px: u32,
     /// Probability that the simulated mask is blank.
     pub dropout: f64,
+    /// Probability that the simulated mask is kept as recorded, with no misalignment, dilation, erosion or
+    /// dropout (drawn before those; at 0 nothing is drawn, so the other draws are those of a recipe without it).
+    /// 0 by default: a study's option (`kinseg train --recipe-keep-mask`).
+    #[serde(default)]
+    pub keep_mask: f64,
     /// Which image corruptions a hard sample may get ([`Corruptions::ALL`]; fewer is an ablation).
     pub corruptions: Corruptions,
 }
@@ -188,13 +194,14 @@ impl Corruptions {
 
 impl Recipe {
     /// The default recipe: half the frames hard, each corruption with probability ½ there, half the masks
-    /// from perturbed kinematics, ±2 px of dilation/erosion, 10 % blank masks.
+    /// from perturbed kinematics, ±2 px of dilation/erosion, 10 % blank masks, none kept as recorded on purpose.
     pub const DEFAULT: Self = Self {
         hard_fraction: 0.5,
         corruption_p: 0.5,
         misalign: 0.5,
         morph_px: 2,
         dropout: 0.1,
+        keep_mask: 0.0,
         corruptions: Corruptions::ALL,
     };
 
@@ -205,6 +212,7 @@ impl Recipe {
             ("corruption_p", self.corruption_p),
             ("misalign", self.misalign),
             ("dropout", self.dropout),
+            ("keep_mask", self.keep_mask),
         ] {
             if !(0.0..=1.0).contains(&p) {
                 return Err(DataError::Invalid(format!(
@@ -258,13 +266,17 @@ pub fn corrupt_frame(
 }
 
 /// The simulated mask a training step sees: `recorded`, or with [`Recipe::misalign`] one of `variants` (masks of
-/// the same frame rendered from perturbed kinematics), then dilated or eroded, or blank with [`Recipe::dropout`].
+/// the same frame rendered from perturbed kinematics), then dilated or eroded, or blank with [`Recipe::dropout`];
+/// with [`Recipe::keep_mask`], `recorded` untouched.
 pub fn perturb_mask(
     recorded: &GrayImage,
     variants: &[GrayImage],
     recipe: &Recipe,
     rng: &mut impl Rng,
 ) -> GrayImage {
+    if recipe.keep_mask > 0.0 && rng.random_bool(recipe.keep_mask) {
+        return recorded.clone();
+    }
     let mut base = if !variants.is_empty() && rng.random_bool(recipe.misalign) {
         variants[rng.random_range(0..variants.len())].clone()
     } else {
@@ -571,6 +583,39 @@ mod tests {
             ..always
         };
         assert_eq!(perturb_mask(&label, &[variant], &never, &mut rng), label);
+    }
+
+    #[test]
+    fn keep_mask_keeps_the_recorded_mask_that_share_of_the_time() {
+        let (_, label) = scene();
+        let variant = GrayImage::from_pixel(64, 48, Luma([255]));
+        // Every mask not kept is a blanked variant, so the kept share is the share equal to `label`.
+        let lossy = Recipe {
+            misalign: 1.0,
+            dropout: 1.0,
+            ..Recipe::DEFAULT
+        };
+        let kept = |keep_mask: f64| {
+            let r = Recipe { keep_mask, ..lossy };
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let n = 4000;
+            let same = (0..n)
+                .filter(|_| {
+                    perturb_mask(&label, std::slice::from_ref(&variant), &r, &mut rng) == label
+                })
+                .count();
+            same as f64 / n as f64
+        };
+        assert_eq!(kept(0.0), 0.0);
+        assert_eq!(kept(1.0), 1.0);
+        // Binomial(4000, 0.3): standard deviation 0.0072, so ±0.03 is over four of them.
+        assert!((kept(0.3) - 0.3).abs() < 0.03, "{}", kept(0.3));
+        let bad = Recipe {
+            keep_mask: 1.5,
+            ..Recipe::DEFAULT
+        };
+        let err = bad.check().unwrap_err().to_string();
+        assert!(err.contains("keep_mask = 1.5"), "{err}");
     }
 
     #[test]
