@@ -52,7 +52,7 @@ python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" "$unit"
     > docs/mask-keep-selection.md.tmp <<'EOF'
 import statistics, sys
 sys.path.insert(0, "docs")
-from study_json import median_iou  # noqa: E402
+from study_json import by_seed, load, median_iou  # noqa: E402
 work, commit, day, unit = sys.argv[1:5]
 candidates = sys.argv[5:]
 default = "0"
@@ -120,8 +120,30 @@ for k in candidates:
         tc, tm = iou(tern, s, "test-clean"), iou(tern, s, "test-smoke")
         print(f"| {k} | {s} | {c:.2f} | {m:.2f} | {m10:.2f} | {c - tc:+.2f} | {m - tm:+.2f} | {m10 - tm:+.2f} | {m - m10:+.2f} |")
 print()
+name = lambda ss: ("seed " if len(ss) == 1 else "seeds ") + ", ".join(map(str, ss)) if ss else "no seed"
+for k in candidates:
+    c, m, m10 = ({s: iou(dual(k), s, f"test-{n}") for s in seeds} for n in ("clean", "smoke", "smoke-10mm"))
+    tc, tm = ({s: iou(tern, s, f"test-{n}") for s in seeds} for n in ("clean", "smoke"))
+    margins = [s for s in seeds if c[s] - tc[s] >= 2 and m[s] - tm[s] >= 5 and m[s] - tm[s] >= c[s] - tc[s]]
+    both10 = [s for s in seeds if m10[s] - tm[s] >= -1 and m[s] - m10[s] >= 2]
+    print(f"- {k} on the test videos: clean margin ≥ +2, smoke margin ≥ +5 and smoke margin ≥ clean margin together"
+          f" in {name(margins)}; both +10 mm checks in {name(both10)}.")
+print()
 print("TernausNet-11 on the test videos: " + "; ".join(
     f"seed {s} {iou(tern, s, 'test-clean'):.2f} clean, {iou(tern, s, 'test-smoke'):.2f} smoke" for s in seeds) + ".")
+# The default's rows against the README command's comparison run on an AVX-512 machine (the baseline of
+# docs/calibrated_training.sh): keeping no mask draws nothing, so they are that run's where the vector unit is.
+base = by_seed(load("docs/calibrated-training/recorded-summary.json"))
+rows = [(s, c, m, n) for s in seeds for m, n in ((dual(default), "dual-vgg"), (tern, "ternausnet11"))
+        for c in ("clean", "smoke")]
+rows += [(s, "smoke-10mm", dual(default), "dual-vgg") for s in seeds]
+cell = lambda s, c, n: (base[s]["noise_mm"]["10"]["smoke"] if c == "smoke-10mm" else base[s][c])[n]
+equal = all(abs(iou(m, s, f"test-{c}") - cell(s, c, n)) < 1e-9 for s, c, m, n in rows)
+print()
+print("Equal to the test medians of the README command's comparison on an AVX-512 machine (the baseline of")
+print("[calibrated-training.md](calibrated-training.md), `docs/calibrated-training/recorded-summary.json`), for the")
+print("default's dual-vgg and TernausNet-11, clean, with smoke and at +10 mm, to 1e-9: " + yes(equal) + (
+    "." if equal or unit != "avx512f" else " (on this AVX-512 machine they should be)."))
 EOF
 mv docs/mask-keep-selection.md.tmp docs/mask-keep-selection.md
 echo "wrote docs/mask-keep-selection.md"
