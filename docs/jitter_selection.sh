@@ -21,34 +21,7 @@ cd "$(dirname "$0")/.."
 . docs/study.sh
 study_setup "$@"
 candidates=(6 10 14)
-score() { # DIR NAME SPLIT EXTRA…: the run's best checkpoint scored (study_score)
-    local dir=$1
-    shift
-    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$@"
-}
-for seed in 0 1 2; do
-    runs=(ternausnet11:)
-    for mm in "${candidates[@]}"; do runs+=("dual-vgg:$mm"); done
-    for run in "${runs[@]}"; do
-        model=${run%%:*}
-        mm=${run#*:}
-        extra=()
-        dir=$work/$model-$seed
-        if [ -n "$mm" ]; then
-            extra=(--jitter-mm "$mm")
-            dir=$work/$model-${mm}mm-$seed
-        fi
-        study_train "$dir" "$model" "$seed" "${extra[@]}"
-        for split in val test; do
-            score "$dir" "$split-clean" "$split"
-            score "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
-            if [ -n "$mm" ]; then
-                score "$dir" "$split-clean-10mm" "$split" "${study_noise[@]}"
-                score "$dir" "$split-smoke-10mm" "$split" "${study_smoke[@]}" "${study_noise[@]}"
-            fi
-        done
-    done
-done
+study_candidates --jitter-mm "%smm" "${candidates[@]}"
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" "${candidates[@]}" \
     > docs/jitter-selection.md.tmp <<'EOF'
 import statistics, sys

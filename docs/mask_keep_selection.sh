@@ -23,29 +23,7 @@ cd "$(dirname "$0")/.."
 . docs/study.sh
 study_setup "$@"
 candidates=(0 0.25 0.5)
-for seed in 0 1 2; do
-    runs=(ternausnet11:)
-    for keep in "${candidates[@]}"; do runs+=("dual-vgg:$keep"); done
-    for run in "${runs[@]}"; do
-        model=${run%%:*}
-        keep=${run#*:}
-        extra=()
-        dir=$work/$model-$seed
-        if [ -n "$keep" ]; then
-            dir=$work/$model-keep$keep-$seed
-            [ "$keep" = 0 ] || extra=(--recipe-keep-mask "$keep")
-        fi
-        study_train "$dir" "$model" "$seed" "${extra[@]}"
-        for split in val test; do
-            study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-clean" "$split"
-            study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
-            if [ -n "$keep" ]; then
-                study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke-10mm" "$split" \
-                    "${study_smoke[@]}" "${study_noise[@]}"
-            fi
-        done
-    done
-done
+study_candidates --recipe-keep-mask "keep%s" "${candidates[@]}"
 # The vector unit of this CPU as /proc/cpuinfo names it: training on another one gives other weights.
 unit=$(grep -m1 -o -w avx512f /proc/cpuinfo || grep -m1 -o -w avx2 /proc/cpuinfo || echo "neither avx512f nor avx2")
 python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" "$unit" "${candidates[@]}" \

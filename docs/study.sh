@@ -38,6 +38,38 @@ study_train() {
     mv "$dir.json.tmp" "$dir.json"
 }
 
+# study_candidates OPTION TAG CANDIDATE…: for training seeds 0, 1 and 2, TernausNet-11 (the README command's best
+# image-only network, which no mask option touches) into $work/ternausnet11-SEED, and dual-vgg with `OPTION
+# CANDIDATE` per candidate into $work/dual-vgg-T-SEED, T being TAG (a printf format) applied to the candidate; each
+# trained by study_train, and each best checkpoint scored on the validation and test videos, clean and with the
+# smoke (SPLIT-clean, SPLIT-smoke), dual-vgg also with +10 mm of base error (SPLIT-clean-10mm, SPLIT-smoke-10mm).
+study_candidates() {
+    local option=$1 tag=$2 seed c dir split
+    shift 2
+    for seed in 0 1 2; do
+        for c in "" "$@"; do
+            if [ -z "$c" ]; then
+                dir=$work/ternausnet11-$seed
+                study_train "$dir" ternausnet11 "$seed"
+            else
+                # shellcheck disable=SC2059 # the tag is the format
+                dir=$work/dual-vgg-$(printf "$tag" "$c")-$seed
+                study_train "$dir" dual-vgg "$seed" "$option" "$c"
+            fi
+            for split in val test; do
+                study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-clean" "$split"
+                study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
+                if [ -n "$c" ]; then
+                    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-clean-10mm" "$split" \
+                        "${study_noise[@]}"
+                    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke-10mm" "$split" \
+                        "${study_smoke[@]}" "${study_noise[@]}"
+                fi
+            done
+        done
+    done
+}
+
 # study_score CHECKPOINT LOG DIR NAME SPLIT [PREDICT OPTION…]: `kinseg predict` of CHECKPOINT on SPLIT of the
 # dataset (with the options given) and `kinseg eval` against its ground truth, into DIR/NAME.json, unless that file
 # is there (it is written last, by a rename). The predictions are removed afterwards; predict's output goes to LOG.
