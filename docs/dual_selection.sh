@@ -4,20 +4,20 @@
 # network with kinseg's direct mask path, RASNet's ResNet-50 as the image branch) and `dual-vgg` (the same sim
 # branch on TernausNet-11's VGG-11) with the README command's training settings for training seeds 0, 1 and 2,
 # and tabulates each run's best validation IoU (clean plus corrupted validation frames, the recipe's selection
-# criterion). No test video is read. Takes about 25 minutes on 2 cores, build apart.
+# criterion). No test video is read.
+# Usage: docs/dual_selection.sh [WORK]: WORK keeps the runs, and a run already there is kept.
+# Takes about 25 minutes on 2 cores, build apart.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=target/release/kinseg
-work=$(mktemp -d)
-"$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+. docs/study.sh
+study_setup "$@"
 models=(dual dual-vgg)
 declare -A best
 for seed in 0 1 2; do
     for model in "${models[@]}"; do
-        line=$("$bin" train --data "$work/data" --model "$model" --width 0.125 --size 128x160 --epochs 12 --batch 4 \
-            --seed "$seed" --out "$work/$model-$seed" 2> "$work/$model-$seed.log" | tail -n 1)
-        best[$model-$seed]=$(python3 -c 'import json,sys; print("%.4f" % json.loads(sys.argv[1])["best_val_iou"])' "$line")
+        study_train "$work/$model-$seed" "$model" "$seed"
+        best[$model-$seed]=$(python3 -c 'import json,sys; print("%.4f" % json.load(open(sys.argv[1]))["best_val_iou"])' \
+            "$work/$model-$seed.json")
     done
 done
 {
@@ -33,6 +33,6 @@ done
     for model in "${models[@]}"; do
         echo "| $model | ${best[$model-0]} | ${best[$model-1]} | ${best[$model-2]} |"
     done
-} > docs/dual-selection.md
-rm -rf "$work"
+} > docs/dual-selection.md.tmp
+mv docs/dual-selection.md.tmp docs/dual-selection.md
 echo "wrote docs/dual-selection.md"

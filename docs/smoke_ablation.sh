@@ -10,14 +10,12 @@
 # these rows are the README command's), and on the clean validation frames (the same frames for every recipe,
 # unlike each run's selection criterion, whose corrupted copy follows its recipe). An ablation: nothing here
 # chose the default recipe, which keeps the veil.
+# Usage: docs/smoke_ablation.sh [WORK]: WORK keeps the runs, and a run or a score already there is kept.
 # Takes about 35 minutes on 2 cores, build apart.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=$PWD/target/release/kinseg
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-"$bin" synth --out "$work/data" --videos 14 --frames 40 --seed 0 > /dev/null
+. docs/study.sh
+study_setup "$@"
 runs=(ternausnet11:recipe ternausnet11:no-veil ternausnet11:no-recipe dual-vgg:recipe dual-vgg:no-veil)
 for seed in 0 1 2; do
     for run in "${runs[@]}"; do
@@ -29,33 +27,24 @@ for seed in 0 1 2; do
             no-recipe) extra=(--no-recipe) ;;
         esac
         dir=$work/$model-$variant-$seed
-        echo "seed $seed: $model, $variant" >&2
-        "$bin" train --data "$work/data" --model "$model" --width 0.125 --size 128x160 --epochs 12 --batch 4 \
-            --seed "$seed" "${extra[@]}" --out "$dir/train" 2> "$dir.log" > "$dir.json"
-        for condition in val clean smoke; do
-            split=test
-            smoke=()
-            [ "$condition" = val ] && split=val
-            [ "$condition" = smoke ] && smoke=(--smoke 0 --alpha 0.5)
-            "$bin" predict --checkpoint "$dir/train/best.safetensors" --data "$work/data" --split "$split" \
-                "${smoke[@]}" --out "$dir/pred-$condition" --gt-out "$dir/gt-$split" >> "$dir.log" 2>&1
-            "$bin" eval --pred "$dir/pred-$condition" --gt "$dir/gt-$split" --json "$dir/$condition.json" > /dev/null
-        done
+        study_train "$dir" "$model" "$seed" "${extra[@]}"
+        scored=("$dir/train/best.safetensors" "$dir.log" "$dir")
+        study_score "${scored[@]}" val val
+        study_score "${scored[@]}" clean test
+        study_score "${scored[@]}" smoke test "${study_smoke[@]}"
     done
 done
-python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/smoke-ablation.md <<'EOF'
-import json, statistics, sys
+python3 - "$work" "$(git rev-parse --short HEAD)" "$(date -u +%Y-%m-%d)" > docs/smoke-ablation.md.tmp <<'EOF'
+import statistics, sys
+sys.path.insert(0, "docs")
+from study_json import load, median_iou  # noqa: E402
 work, commit, day = sys.argv[1:4]
 seeds = [0, 1, 2]
 runs = [("ternausnet11", "recipe"), ("ternausnet11", "no-veil"), ("ternausnet11", "no-recipe"),
         ("dual-vgg", "recipe"), ("dual-vgg", "no-veil")]
 label = {"recipe": "the recipe", "no-veil": "the recipe without its veil", "no-recipe": "no recipe (flips only)"}
-def iou(model, variant, seed, condition):
-    with open(f"{work}/{model}-{variant}-{seed}/{condition}.json") as f:
-        return 100.0 * json.load(f)["overall"]["iou"]["median"]
-def val(model, variant, seed):
-    with open(f"{work}/{model}-{variant}-{seed}.json") as f:
-        return json.load(f)["best_val_iou"]
+iou = lambda model, variant, seed, condition: median_iou(f"{work}/{model}-{variant}-{seed}/{condition}.json")
+val = lambda model, variant, seed: load(f"{work}/{model}-{variant}-{seed}.json")["best_val_iou"]
 def fmt(xs):
     return ", ".join(f"{x:+.2f}" for x in xs)
 print("# The recipe's veil and the smoke condition: an ablation")
@@ -96,4 +85,5 @@ for variant in ["recipe", "no-veil"]:
     ms = [iou("dual-vgg", variant, s, "smoke") - iou("ternausnet11", variant, s, "smoke") for s in seeds]
     print(f"| {label[variant]} | {fmt(mc)} | {fmt(ms)} | {fmt([b - a for a, b in zip(mc, ms)])} |")
 EOF
+mv docs/smoke-ablation.md.tmp docs/smoke-ablation.md
 echo "wrote docs/smoke-ablation.md"

@@ -1,7 +1,8 @@
 # Sourced by the study scripts in docs/ that keep their runs in a WORK folder (jitter_selection.sh,
-# mask_keep_selection.sh, training_budget.sh, seed_spread.sh, calibrated_training.sh): the README command's test
-# conditions, the release build, the WORK folder holding its dataset, a training run, and a checkpoint's score. Their page generators read the runs' JSON
-# files with docs/study_json.py.
+# mask_keep_selection.sh, smoke_ablation.sh, dual_selection.sh, training_budget.sh, seed_spread.sh,
+# calibrated_training.sh): the README command's test conditions, the release build, the WORK folder holding its
+# dataset, a training run, and a checkpoint's score. Their page generators read the runs' JSON files with
+# docs/study_json.py.
 
 # The README command's test conditions, as `kinseg predict` options: its fBm smoke (seed 0, α 0.5), and its noise
 # study's +10 mm of added base error (the directions it draws for the data seed 0).
@@ -44,7 +45,7 @@ study_train() {
 # trained by study_train, and each best checkpoint scored on the validation and test videos, clean and with the
 # smoke (SPLIT-clean, SPLIT-smoke), dual-vgg also with +10 mm of base error (SPLIT-clean-10mm, SPLIT-smoke-10mm).
 study_candidates() {
-    local option=$1 tag=$2 seed c dir split
+    local option=$1 tag=$2 seed c dir split run
     shift 2
     for seed in 0 1 2; do
         for c in "" "$@"; do
@@ -56,14 +57,13 @@ study_candidates() {
                 dir=$work/dual-vgg-$(printf "$tag" "$c")-$seed
                 study_train "$dir" dual-vgg "$seed" "$option" "$c"
             fi
+            run=("$dir/train/best.safetensors" "$dir.log" "$dir")
             for split in val test; do
-                study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-clean" "$split"
-                study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke" "$split" "${study_smoke[@]}"
+                study_score "${run[@]}" "$split-clean" "$split"
+                study_score "${run[@]}" "$split-smoke" "$split" "${study_smoke[@]}"
                 if [ -n "$c" ]; then
-                    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-clean-10mm" "$split" \
-                        "${study_noise[@]}"
-                    study_score "$dir/train/best.safetensors" "$dir.log" "$dir" "$split-smoke-10mm" "$split" \
-                        "${study_smoke[@]}" "${study_noise[@]}"
+                    study_score "${run[@]}" "$split-clean-10mm" "$split" "${study_noise[@]}"
+                    study_score "${run[@]}" "$split-smoke-10mm" "$split" "${study_smoke[@]}" "${study_noise[@]}"
                 fi
             done
         done
