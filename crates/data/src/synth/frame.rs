@@ -3,11 +3,11 @@
 //! mask rendered from the recorded values.
 //!
 //! Tissue over a tool (training and validation frames, [`super::plan::TissueCover`]) is a blob in front of
-//! everything: the camera frame shows tissue there, and the green-screen frame shows the tool-free green capture
-//! there, as if the occluder had been keyed out with the background. So the ground truth holds only the tool
-//! pixels the camera sees, while the simulated mask, rendered from the kinematics alone, still shows the tool
-//! under the blob. (Painting the tissue into the green-screen frame instead would make the keyer call the blob
-//! tool and grow the ground truth.)
+//! the tool in the tissue pass: the camera frame shows tissue there. The green-screen pass replaces the tissue,
+//! the blob with it, by the green screen, as the paper's does ("physically replacing the animal tissue
+//! background with a green screen"), so the tool shows there in full and the ground truth keeps the covered
+//! pixels, as the simulated mask does. Where the blob lies, the image says tissue and both labels say tool: the
+//! same as the training recipe's tissue patches, and as blood on a test video's tools.
 
 use std::path::PathBuf;
 
@@ -213,7 +213,8 @@ pub(super) fn render_frame(
                 _ => f32::INFINITY,
             };
             let covered = rho < 1.0;
-            let (tissue_c, green_c) = if label != 0 && !covered {
+            // The tool as lit in the tissue pass, and its spill in the green-screen pass.
+            let tool = (label != 0).then(|| {
                 let (diffuse, spec) = shade_tool(&work.depth, (w, h), (x, y), cam, look.shininess);
                 let (base, tint): ([f32; 3], [f32; 3]) = if label == 10 {
                     ([38.0, 38.0, 42.0], look.shaft_tint)
@@ -239,34 +240,45 @@ pub(super) fn render_frame(
                 let lit = c.map(|v| v * level * vignette);
                 let spill = [c[0] * 0.95, c[1] * 0.95 + 18.0, c[2] * 0.95];
                 (lit, spill)
-            } else {
-                // The tissue behind, or the blob's own (the texture shifted).
-                let j = match cover {
-                    Some(c) if covered => ((y + c.shift_px.1) % h) * w + (x + c.shift_px.0) % w,
-                    _ => i,
-                };
-                let mut c = plan.tissue[j];
-                if let Some(blood) = &plan.blood {
-                    let b = blood[j];
-                    if b > 0.7 {
-                        c = lerp3(c, [95.0, 8.0, 12.0], ((b - 0.7) * 6.0).min(0.85));
+            });
+            let tissue_c = match tool {
+                Some((lit, _)) if !covered => lit,
+                _ => {
+                    // The tissue behind, or the blob's own (the texture shifted).
+                    let j = match cover {
+                        Some(c) if covered => ((y + c.shift_px.1) % h) * w + (x + c.shift_px.0) % w,
+                        _ => i,
+                    };
+                    let mut c = plan.tissue[j];
+                    if let Some(blood) = &plan.blood {
+                        let b = blood[j];
+                        if b > 0.7 {
+                            c = lerp3(c, [95.0, 8.0, 12.0], ((b - 0.7) * 6.0).min(0.85));
+                        }
                     }
-                }
-                let mut lit = c.map(|v| v * level * vignette);
-                if covered {
-                    // A bulge lit from the camera: brighter in the middle, darker at the rim.
-                    let bulge = 1.08 - 0.22 * rho * rho;
-                    lit = lit.map(|v| v * bulge);
-                }
-                for &(hx, hy, hr) in &highlights {
-                    let d2 = ((fx - hx).powi(2) + (fy - hy).powi(2)) / (hr * hr);
-                    if d2 < 9.0 {
-                        let s = 200.0 * (-d2).exp();
-                        lit = lit.map(|v| v + s);
+                    let mut lit = c.map(|v| v * level * vignette);
+                    if covered {
+                        // A bulge lit from the camera: brighter in the middle, darker at the rim.
+                        let bulge = 1.08 - 0.22 * rho * rho;
+                        lit = lit.map(|v| v * bulge);
                     }
+                    for &(hx, hy, hr) in &highlights {
+                        let d2 = ((fx - hx).powi(2) + (fy - hy).powi(2)) / (hr * hr);
+                        if d2 < 9.0 {
+                            let s = 200.0 * (-d2).exp();
+                            lit = lit.map(|v| v + s);
+                        }
+                    }
+                    lit
                 }
-                let g = green_capture.get_pixel(x as u32, y as u32).0;
-                (lit, [f32::from(g[0]), f32::from(g[1]), f32::from(g[2])])
+            };
+            // The green-screen pass has no tissue, the blob's included: the tool shows there in full.
+            let green_c = match tool {
+                Some((_, spill)) => spill,
+                None => {
+                    let g = green_capture.get_pixel(x as u32, y as u32).0;
+                    [f32::from(g[0]), f32::from(g[1]), f32::from(g[2])]
+                }
             };
             let base_i = (i as u64) * 3;
             let px = frame.get_pixel_mut(x as u32, y as u32);
@@ -276,7 +288,7 @@ pub(super) fn render_frame(
             }
             let gp = green.get_pixel_mut(x as u32, y as u32);
             for (c, (out, v)) in gp.0.iter_mut().zip(green_c).enumerate() {
-                let n = if label != 0 && !covered {
+                let n = if label != 0 {
                     noise_amp * hash_noise(frame_seed ^ 0x5555, base_i + c as u64)
                 } else {
                     0.0

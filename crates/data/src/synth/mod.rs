@@ -19,9 +19,10 @@
 //!   videos keep fixed: per video a tool tint (metal from cool blue-grey to warm bronze-grey, lightness ×0.65–1.1,
 //!   shaft ×0.8–1.6, never red) and gloss (highlight peak 110–260 levels, Phong exponent 8–60; test videos: untinted,
 //!   230 and 30); and in about a quarter of their frames a blob of the video's tissue in front of part of a tool.
-//!   The blob hides the tool in the frame and in the green-screen pass alike, so the ground truth loses the
-//!   covered pixels while the simulated mask, drawn from the kinematics, still shows them. These draws come from
-//!   streams of their own: every other draw, and every file of a test video, is what it was without them.
+//!   The blob hides the tool in the camera frame only: the green-screen pass has no tissue (the paper replaces
+//!   the tissue by the screen), so the ground truth keeps the covered pixels, as the simulated mask, drawn from
+//!   the kinematics, does. These draws come from streams of their own: every other draw, every ground truth and
+//!   simulated mask, and every file of a test video, is what it was without them.
 //! - **Ground truth, the paper's way**: the same motion rendered over a green screen, and one tool-free green
 //!   capture; [`kinseg_groundtruth`] turns them into masks.
 //! - **Simulated masks**: rendered from the recorded values with the video's own `rig.toml` and

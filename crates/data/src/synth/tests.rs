@@ -17,7 +17,8 @@ use crate::truth::{read_true_rig, true_rig_path, TRUE_RIG_FILE};
 use crate::{generate, SynthConfig, SynthJob};
 
 /// Per-frame IoU of masks rendered from `video`'s recorded kinematics with `rig` against its ground truth
-/// (frames where either mask has tool pixels and no tissue covers a tool).
+/// (frames where either mask has tool pixels and no tissue covers a tool, as when the numbers below were
+/// measured).
 fn ious_with(ds: &Dataset, video: usize, rig: &Rig, covers: &[Option<TissueCover>]) -> Vec<f64> {
     let v = &ds.videos[video];
     let recording = v.recording().unwrap();
@@ -218,7 +219,7 @@ fn tool_pixels(m: &image::GrayImage) -> usize {
 }
 
 #[test]
-fn tissue_over_a_tool_leaves_the_ground_truth_and_not_the_simulated_mask() {
+fn tissue_over_a_tool_changes_the_camera_frame_and_neither_label() {
     let cfg = SynthConfig {
         videos: 3,
         frames: 16,
@@ -235,7 +236,7 @@ fn tissue_over_a_tool_leaves_the_ground_truth_and_not_the_simulated_mask() {
     .unwrap();
     let psm = Psm::large_needle_driver();
     let read_rgb = |root: &Path, rel: &str| image::open(root.join(rel)).unwrap().into_rgb8();
-    let (mut checked, mut disagree) = (0usize, 0usize);
+    let (mut checked, mut hidden) = (0usize, 0usize);
     for v in 0..cfg.videos {
         let plan = plan_video(&cfg, v, split_of(v, cfg.videos), &psm);
         for f in 0..cfg.frames {
@@ -246,51 +247,43 @@ fn tissue_over_a_tool_leaves_the_ground_truth_and_not_the_simulated_mask() {
             );
             // The simulated mask knows nothing of the tissue.
             assert_eq!(sim_a, sim_b, "{}", rel("simulation"));
+            // Nor does the green-screen pass, whose tissue (the blob's included) is the screen: the ground
+            // truth is the same, byte for byte.
             let (gt_a, gt_b) = (
                 read_gray(&with.path().join(rel("ground_truth"))).unwrap(),
                 read_gray(&without.path().join(rel("ground_truth"))).unwrap(),
             );
+            assert_eq!(gt_a, gt_b, "{}", rel("ground_truth"));
             let (im_a, im_b) = (
                 read_rgb(with.path(), &rel("frames")),
                 read_rgb(without.path(), &rel("frames")),
             );
             if plan.covers[f].is_none() {
                 // Frames without a cover (and every test frame) are untouched: the covers' draws shift nothing.
-                assert_eq!(gt_a, gt_b, "{}", rel("ground_truth"));
                 assert_eq!(im_a, im_b, "{}", rel("frames"));
                 continue;
             }
-            // The blob is where the camera frame changed. Where it lies over the tool the ground truth says
-            // background; elsewhere the ground truth can only lose pixels (a fragment under the keyer's minimum
-            // area), never gain them.
-            let mut changed_tool = 0usize;
-            for (i, (pa, pb)) in im_a.pixels().zip(im_b.pixels()).enumerate() {
-                let (a, b) = (gt_a.as_raw()[i], gt_b.as_raw()[i]);
-                assert!(
-                    a == 0 || b != 0,
-                    "{}: pixel {i} became tool",
-                    rel("ground_truth")
-                );
-                if pa != pb && b != 0 {
-                    changed_tool += 1;
-                    assert_eq!(
-                        a,
-                        0,
-                        "{}: covered pixel {i} still tool",
-                        rel("ground_truth")
-                    );
-                    disagree += usize::from(sim_a.as_raw()[i] != 0);
-                }
-            }
+            // The blob is where the camera frame changed; over the tool it shows tissue where the ground truth
+            // and the simulated mask say tool.
+            let changed_tool = im_a
+                .pixels()
+                .zip(im_b.pixels())
+                .zip(gt_b.iter())
+                .filter(|((pa, pb), &g)| pa != pb && g != 0)
+                .count();
+            hidden += im_a
+                .pixels()
+                .zip(im_b.pixels())
+                .zip(gt_b.iter().zip(sim_a.iter()))
+                .filter(|((pa, pb), (&g, &m))| pa != pb && g != 0 && m != 0)
+                .count();
             if tool_pixels(&gt_b) > 0 {
                 // A tool shows, so the blob (anchored on a tool pixel, at most 40 % of that tool's area) hides
                 // some of it and not all.
-                assert!(changed_tool > 0, "{}", rel("frames"));
                 assert!(
-                    tool_pixels(&gt_a) < tool_pixels(&gt_b) && tool_pixels(&gt_a) > 0,
-                    "{}: {} tool pixels covered, {} uncovered",
-                    rel("ground_truth"),
-                    tool_pixels(&gt_a),
+                    changed_tool > 0 && changed_tool < tool_pixels(&gt_b),
+                    "{}: {changed_tool} of {} tool pixels changed",
+                    rel("frames"),
                     tool_pixels(&gt_b)
                 );
                 checked += 1;
@@ -298,8 +291,8 @@ fn tissue_over_a_tool_leaves_the_ground_truth_and_not_the_simulated_mask() {
         }
     }
     assert!(checked >= 2, "only {checked} covered frames show a tool");
-    // Where tissue hides the tool, the simulated mask (kinematics only) still says tool: image and mask disagree.
-    assert!(disagree > 0);
+    // Where tissue hides the tool, the image says tissue and both labels say tool.
+    assert!(hidden > 0);
 }
 
 /// FNV-1a, 64 bits.
