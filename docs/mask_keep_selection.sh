@@ -59,7 +59,8 @@ print("touch a network that reads no mask). Scores are median IoU (%) of each be
 print("`kinseg eval` (threshold 0.3), clean and with the README command's smoke (seed 0, α 0.5), with the recorded")
 print("masks and, where named, with masks rendered again with 10 mm of added base error (`--base-error-mm 10")
 print(f"--base-error-seed 0`). All runs come from one machine, vector unit {unit}: on another, training gives other")
-print("weights, so these rows are not the README command's page's, which came from another machine.")
+print("weights, so these rows can be the README command's page's only where the vector unit is its (AVX-512; checked")
+print("at the end).")
 print()
 print("**The rule, fixed before any run:** a candidate other than the default passes when dual-vgg's validation")
 print("score with the recorded masks is higher than the default's in every seed, clean and with smoke. The chosen")
@@ -109,18 +110,18 @@ for k in candidates:
 print()
 print("TernausNet-11 on the test videos: " + "; ".join(
     f"seed {s} {iou(tern, s, 'test-clean'):.2f} clean, {iou(tern, s, 'test-smoke'):.2f} smoke" for s in seeds) + ".")
-# The default's rows against the README command's comparison run on an AVX-512 machine (the baseline of
-# docs/calibrated_training.sh): keeping no mask draws nothing, so they are that run's where the vector unit is.
-base = by_seed(load("docs/calibrated-training/recorded-summary.json"))
+# The default's rows against the README command's run of docs/results-synthetic.md (from an AVX-512 machine):
+# keeping no mask draws nothing, so they are that run's where the vector unit is the same.
+base = by_seed(load("docs/results-synthetic/summary.json"))
 rows = [(s, c, m, n) for s in seeds for m, n in ((dual(default), "dual-vgg"), (tern, "ternausnet11"))
         for c in ("clean", "smoke")]
 rows += [(s, "smoke-10mm", dual(default), "dual-vgg") for s in seeds]
 cell = lambda s, c, n: (base[s]["noise_mm"]["10"]["smoke"] if c == "smoke-10mm" else base[s][c])[n]
 equal = all(abs(iou(m, s, f"test-{c}") - cell(s, c, n)) < 1e-9 for s, c, m, n in rows)
 print()
-print("Equal to the test medians of the README command's comparison on an AVX-512 machine (the baseline of")
-print("[calibrated-training.md](calibrated-training.md), `docs/calibrated-training/recorded-summary.json`), for the")
-print("default's dual-vgg and TernausNet-11, clean, with smoke and at +10 mm, to 1e-9: " + yes(equal) + (
+print("Equal to the test medians of the README command's run of [results-synthetic.md](results-synthetic.md)")
+print("(`docs/results-synthetic/summary.json`, from an AVX-512 machine), for the default's dual-vgg and TernausNet-11,")
+print("clean, with smoke and at +10 mm, to 1e-9: " + yes(equal) + (
     "." if equal or unit != "avx512f" else " (on this AVX-512 machine they should be)."))
 EOF
 mv docs/mask-keep-selection.md.tmp docs/mask-keep-selection.md
