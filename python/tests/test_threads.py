@@ -62,6 +62,9 @@ def test_python_runs_while_rendering(example_q):
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
 def test_threads_render_in_parallel(example_q):
+    """Two threads' renders give the single-threaded result; the speed-up over running them one after the other is
+    printed, and asserted only with KINSEG_TIMING_TESTS=1 on a quiet machine (the test command never gates on
+    wall-clock time: a busy machine, as a CI runner can be, gives none)."""
     q1, q2, cam = workload(example_q, 600)
     want = kinseg.render_masks(q1, q2, camera=cam)
     results = []
@@ -90,15 +93,17 @@ def test_threads_render_in_parallel(example_q):
     rayon = timed(lambda: kinseg.render_masks(q1, q2, camera=cam, num_threads=1)) / timed(
         lambda: kinseg.render_masks(q1, q2, camera=cam, num_threads=2)
     )
-    if rayon < 1.3:
-        pytest.skip(f"no second core free (rayon's own speed-up is {rayon:.2f}x)")
     # Best of three; two threads on two cores take about half the sequential time.
     speedups = []
     for _ in range(3):
         speedups.append(timed(sequential) / timed(threaded))
         if speedups[-1] > 1.4:
             break
+    assert len(results) == 1 + 2 * 2 * len(speedups)
     for r in results:
         np.testing.assert_array_equal(r, want)
     print(f"two Python threads vs one after the other: {max(speedups):.2f}x (rayon, 2 threads: {rayon:.2f}x)")
-    assert max(speedups) > 1.3, speedups
+    if os.environ.get("KINSEG_TIMING_TESTS") == "1":
+        if rayon < 1.3:
+            pytest.skip(f"no second core free (rayon's own speed-up is {rayon:.2f}x)")
+        assert max(speedups) > 1.3, speedups
