@@ -11,15 +11,14 @@ use kinseg_render::{
 };
 
 use super::layout::generate_with;
-use super::plan::{plan_video, split_counts, TissueCover, ToolLook, COVER_FRACTION};
+use super::plan::{plan_video, split_counts, ToolLook, COVER_FRACTION};
 use crate::manifest::{read_gray, Dataset, Split};
 use crate::truth::{read_true_rig, true_rig_path, TRUE_RIG_FILE};
 use crate::{generate, SynthConfig, SynthJob};
 
 /// Per-frame IoU of masks rendered from `video`'s recorded kinematics with `rig` against its ground truth
-/// (frames where either mask has tool pixels and no tissue covers a tool, as when the numbers below were
-/// measured).
-fn ious_with(ds: &Dataset, video: usize, rig: &Rig, covers: &[Option<TissueCover>]) -> Vec<f64> {
+/// (frames where either mask has tool pixels; tissue over a tool leaves the ground truth as it is).
+fn ious_with(ds: &Dataset, video: usize, rig: &Rig) -> Vec<f64> {
     let v = &ds.videos[video];
     let recording = v.recording().unwrap();
     let cam = Camera::from_toml_file(v.camera.as_ref().unwrap()).unwrap();
@@ -34,9 +33,6 @@ fn ious_with(ds: &Dataset, video: usize, rig: &Rig, covers: &[Option<TissueCover
     let mut mask = vec![0u8; (w * h) as usize];
     let mut ious = Vec::new();
     for (f, record) in v.frames.iter().enumerate() {
-        if covers[f].is_some() {
-            continue;
-        }
         builder
             .build_step_into(&recording, f, &["PSM1", "PSM2"], &mut scene)
             .unwrap();
@@ -78,9 +74,7 @@ fn the_true_rig_aligns_the_recorded_kinematics_with_the_ground_truth() {
         !manifest.contains(TRUE_RIG_FILE),
         "methods must not find the truth through the manifest"
     );
-    let psm = Psm::large_needle_driver();
     for (i, v) in ds.videos.iter().enumerate() {
-        let covers = plan_video(&cfg, i, v.split, &psm).covers;
         assert!(true_rig_path(dir.path(), &v.name).is_file());
         let truth = read_true_rig(dir.path(), &v.name).unwrap().unwrap();
         let nominal = Rig::from_toml_file(v.rig.as_ref().unwrap()).unwrap();
@@ -90,8 +84,8 @@ fn the_true_rig_aligns_the_recorded_kinematics_with_the_ground_truth() {
             assert!(!nominal.arms[arm].has_joint_offsets());
             assert_ne!(truth.arms[arm].pose, nominal.arms[arm].pose);
         }
-        let with_truth = ious_with(&ds, i, &truth, &covers);
-        let with_nominal = ious_with(&ds, i, &nominal, &covers);
+        let with_truth = ious_with(&ds, i, &truth);
+        let with_nominal = ious_with(&ds, i, &nominal);
         assert!(!with_truth.is_empty(), "{}: no tool in any frame", v.name);
         // Measured (seed 0, 3 videos × 16 frames of 320×256), per video min / median IoU over frames:
         //   rig_true.toml: 0.9834 / 0.9924, 0.9876 / 0.9921, 0.9796 / 0.9934 (not 1: the ground truth is the
@@ -265,18 +259,14 @@ fn tissue_over_a_tool_changes_the_camera_frame_and_neither_label() {
             }
             // The blob is where the camera frame changed; over the tool it shows tissue where the ground truth
             // and the simulated mask say tool.
-            let changed_tool = im_a
-                .pixels()
-                .zip(im_b.pixels())
-                .zip(gt_b.iter())
-                .filter(|((pa, pb), &g)| pa != pb && g != 0)
-                .count();
-            hidden += im_a
-                .pixels()
-                .zip(im_b.pixels())
-                .zip(gt_b.iter().zip(sim_a.iter()))
-                .filter(|((pa, pb), (&g, &m))| pa != pb && g != 0 && m != 0)
-                .count();
+            let mut changed_tool = 0usize;
+            let pixels = im_a.pixels().zip(im_b.pixels());
+            for ((pa, pb), (&g, &m)) in pixels.zip(gt_b.iter().zip(sim_a.iter())) {
+                if pa != pb && g != 0 {
+                    changed_tool += 1;
+                    hidden += usize::from(m != 0);
+                }
+            }
             if tool_pixels(&gt_b) > 0 {
                 // A tool shows, so the blob (anchored on a tool pixel, at most 40 % of that tool's area) hides
                 // some of it and not all.
